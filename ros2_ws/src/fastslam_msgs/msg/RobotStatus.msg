@@ -1,0 +1,16 @@
+# Health and progress of one robot's FastSLAM node. In synchronous runs the simulator advances
+# to step k + 1 only after every robot reported step k here.
+
+std_msgs/Header header
+string robot_id
+uint64 step                        # last step fully processed (update done, fused estimates applied)
+uint64 steps_processed             # number of steps processed since start
+uint32 particles                   # particle count N
+float64 effective_sample_size      # 1 / sum(w^2) after the update, before resampling; in [1, N]
+bool resampled                     # resampling took place in the last step
+uint32 landmarks_mapped            # landmarks in this robot's map
+uint64 fused_estimates_applied     # landmark estimates from the broker applied since start
+uint64 degenerate_weight_recoveries  # times all weights underflowed and were reset to uniform
+uint64 broker_wait_timeouts        # steps that went on without fused estimates (broker silent)
+string[] rejected_reasons          # kind of rejected input, e.g. "observation_non_finite"
+uint64[] rejected_counts           # how many inputs of the matching kind were rejected since start
