@@ -29,7 +29,8 @@ Strategies
     the area of the uncertainty ellipse (its entropy up to a constant); ``trace`` would
     favour whichever axis has the larger variance. The weights are found by
     :func:`covariance_intersection_weights`: for two estimates one exact step (the
-    optimum of a quadratic), for more a vertex-exchange ascent.
+    optimum of a quadratic), for more an ascent over the simplex that combines vertex
+    exchange with Newton steps, each with an exact line search.
 
 How each strategy treats information a robot already got back from the broker
 ----------------------------------------------------------------------------------
@@ -204,15 +205,27 @@ def covariance_intersection_weights(information, tolerance=CI_GRADIENT_GAP_TOLER
 
     Maximising ``f(w) = log det M(w)``, ``M(w) = sum w_i Y_i``, minimises ``det(P)`` of
     covariance intersection. ``f`` is concave, so the optimum is global and the optimal
-    ``M`` unique; it is the D-optimal design problem. Vertex-exchange ascent (Boehning,
-    1986): start from equal weights; with the gradient ``g_i = tr(M^-1 Y_i)``, move
-    weight from the contributor with the smallest ``g`` among ``w > 0`` to the one with
-    the largest ``g``. Along that move ``det(M + t (Y_a - Y_b))`` is a quadratic in ``t``
-    for 2x2 matrices, so each step is an exact line search. Optimal (KKT) when all
-    ``g_i`` with ``w_i > 0`` equal the largest ``g``; stopped when their gap is below
-    ``tolerance``. Two contributors take a single step. Starting from equal weights keeps
-    them equal when the objective is flat (e.g. identical covariances), so the result
-    does not depend on the order of the contributors.
+    ``M`` unique; it is the D-optimal design problem. With the gradient
+    ``g_i = tr(M^-1 Y_i)`` the weights are optimal (KKT) when every ``g_i`` with
+    ``w_i > 0`` equals the largest ``g``; the ascent stops when their gap is below
+    ``tolerance``. Each iteration tries two ascent directions and keeps the better:
+
+    - vertex exchange (Boehning, 1986): move weight from the contributor with the
+      smallest ``g`` among ``w > 0`` to the one with the largest ``g``; this alone
+      converges, slowly when it zig-zags;
+    - a Newton step over the contributors with ``w > 0`` and the best one, with the
+      constraint ``sum w = 1`` (least squares, as the Hessian
+      ``-tr(M^-1 Y_i M^-1 Y_j)`` is singular beyond three contributors); it converges
+      fast once the contributors that matter are found.
+
+    Along any direction ``d`` (``sum d = 0``) ``det(M + t sum d_i Y_i)`` is a quadratic in
+    ``t`` for 2x2 matrices, so the line search is exact; it stops at the simplex
+    boundary, which sets a weight to zero. For two contributors both directions lie on
+    the one line of the simplex and the first step reaches the optimum; five need about
+    six iterations, twenty about twenty-five.
+    Starting from equal weights keeps them equal when the objective is flat (e.g.
+    identical covariances), so the result does not depend on the order of the
+    contributors.
 
     Parameters
     ----------
@@ -221,7 +234,7 @@ def covariance_intersection_weights(information, tolerance=CI_GRADIENT_GAP_TOLER
     tolerance : float
         Largest accepted gap of the (dimensionless) gradient components.
     max_iterations : int
-        Bound on the number of exchange steps; the weights reached are returned (any
+        Bound on the number of iterations; the weights reached are returned (any
         weights on the simplex give a consistent, if larger, ``P``).
 
     Returns
@@ -233,19 +246,58 @@ def covariance_intersection_weights(information, tolerance=CI_GRADIENT_GAP_TOLER
     weights = np.full(count, 1.0 / count)
     for _ in range(max_iterations):
         combined = np.einsum('n,nij->ij', weights, information)
-        gradient = np.einsum('ij,nji->n', np.linalg.inv(combined), information)
+        relative = np.linalg.inv(combined) @ information  # M^-1 Y_i, (n, 2, 2)
+        gradient = np.trace(relative, axis1=1, axis2=2)
         gainer = int(np.argmax(gradient))
         support = np.flatnonzero(weights > 0.0)
         loser = int(support[np.argmin(gradient[support])])
         if gradient[gainer] - gradient[loser] <= tolerance:
             break
-        step = _best_exchange(combined, information[gainer] - information[loser], weights[loser])
-        weights[gainer] += step
-        weights[loser] = 0.0 if step == weights[loser] else weights[loser] - step
+        exchange = np.zeros(count)
+        exchange[gainer], exchange[loser] = 1.0, -1.0
+        directions = [exchange]
+        newton = _newton_direction(relative, gradient, np.union1d(support, [gainer]))
+        if gradient @ newton > 0.0:
+            directions.append(newton)
+        candidates = [_line_search(weights, information, combined, d) for d in directions]
+        weights = max(candidates, key=lambda w: np.linalg.det(np.einsum('n,nij->ij', w, information)))
     return weights
 
 
-def _best_exchange(combined, direction, largest_step):
+def _newton_direction(relative, gradient, active):
+    """Newton direction of ``log det M(w)`` over ``active`` weights, with ``sum d = 0``.
+
+    Solves ``H d + lambda 1 = -g``, ``1^T d = 0`` with ``H_ij = -tr(A_i A_j)``,
+    ``A_i = M^-1 Y_i``, in the least-squares sense.
+    """
+    active_relative = relative[active]
+    size = len(active)
+    kkt = np.ones((size + 1, size + 1))
+    kkt[:size, :size] = -np.einsum('iab,jba->ij', active_relative, active_relative)
+    kkt[size, size] = 0.0
+    rhs = np.append(-gradient[active], 0.0)
+    direction = np.zeros(len(relative))
+    direction[active] = np.linalg.lstsq(kkt, rhs, rcond=None)[0][:size]
+    return direction
+
+
+def _line_search(weights, information, combined, direction):
+    """Weights ``w + t d`` with the ``t`` in ``(0, t_max]`` that maximises ``det M``.
+
+    ``t_max`` is where the first weight reaches zero; it is then set to exactly zero.
+    """
+    shrinking = np.flatnonzero(direction < 0.0)
+    ratios = weights[shrinking] / -direction[shrinking]
+    largest_step = ratios.min()
+    step = _best_step(combined, np.einsum('n,nij->ij', direction, information), largest_step)
+    moved = weights + step * direction
+    if step == largest_step:
+        moved[shrinking[np.argmin(ratios)]] = 0.0
+    moved = np.clip(moved, 0.0, None)
+    return moved / moved.sum()
+
+
+def _best_step(combined, direction, largest_step):
     """Step ``t`` in ``(0, largest_step]`` that maximises ``det(combined + t direction)``.
 
     For 2x2 matrices ``det(M + t D) = det M + b t + det(D) t^2`` with
