@@ -21,6 +21,7 @@ whole message (counted once per message)
 ``step_invalid``           the step is not an integer >= 0
 ``stamp_invalid``          the stamp is not a finite number
 ``estimate_stale``         ``stamp_s < now_s - staleness_timeout_s``
+``stamp_in_future``        ``stamp_s > now_s + staleness_timeout_s``
 ``step_out_of_order``      a live robot's step is not above its last accepted step
                            (a duplicate or a reordered message)
 ``stamp_out_of_order``     a live robot's stamp is below its last accepted stamp
@@ -39,8 +40,8 @@ empty message is a valid report of a step in which nothing was seen).
 
 Liveness and restarts
 ---------------------
-A robot is live at ``now_s`` while its last accepted stamp is
-``>= now_s - staleness_timeout_s``, stale afterwards; only live robots contribute to
+A robot is live at ``now_s`` while its last accepted stamp is within
+``staleness_timeout_s`` of ``now_s``, stale otherwise; only live robots contribute to
 fusion, and a landmark left with one live contributor drops out of the fused map until
 a second one is live again. A robot that joins late is simply a new robot.
 
@@ -56,6 +57,9 @@ step does not go back. Observation counts are each robot's own and only grow whi
 keeps its estimate: a report of a landmark with a lower count than the robot's
 previous report of it is an estimate started afresh, and for ``inverse_covariance``
 that robot's channel for the landmark is dropped so the report counts in full.
+A clock that jumps back by more than the timeout (a restarted simulation) leaves every
+robot's last stamp in the future, so every robot is stale and rule (1) restarts each
+at its next report.
 """
 import collections
 import dataclasses
@@ -117,18 +121,22 @@ class BrokerConfig:
             A ``ValueError`` naming the first invalid field.
         """
         if self.strategy not in FUSION_STRATEGIES:
-            raise InvalidConfigError('strategy', f'{self.strategy!r} is not one of {FUSION_STRATEGIES}')
+            raise InvalidConfigError(
+                'strategy', f'{self.strategy!r} is not one of {FUSION_STRATEGIES}')
         if not (_is_real(self.staleness_timeout_s) and 0.0 < self.staleness_timeout_s < math.inf):
-            raise InvalidConfigError('staleness_timeout_s', f'{self.staleness_timeout_s!r} is not > 0')
+            raise InvalidConfigError(
+                'staleness_timeout_s', f'{self.staleness_timeout_s!r} is not finite and > 0')
         if not isinstance(self.allowed_robots, tuple) or not all(
                 isinstance(robot_id, str) and robot_id for robot_id in self.allowed_robots):
             raise InvalidConfigError(
                 'allowed_robots', f'{self.allowed_robots!r} is not a tuple of non-empty strings')
         if not (_is_integer(self.max_landmark_id) and self.max_landmark_id >= 0):
-            raise InvalidConfigError('max_landmark_id', f'{self.max_landmark_id!r} is not an integer >= 0')
+            raise InvalidConfigError(
+                'max_landmark_id', f'{self.max_landmark_id!r} is not an integer >= 0')
         if not (_is_real(self.symmetry_rtol) and 0.0 <= self.symmetry_rtol < math.inf):
             raise InvalidConfigError('symmetry_rtol', f'{self.symmetry_rtol!r} is not >= 0')
-        if not (_is_real(self.max_condition_number) and 1.0 <= self.max_condition_number < math.inf):
+        if not (_is_real(self.max_condition_number)
+                and 1.0 <= self.max_condition_number < math.inf):
             raise InvalidConfigError(
                 'max_condition_number', f'{self.max_condition_number!r} is not >= 1')
         return self
@@ -225,7 +233,7 @@ class LandmarkBroker:
         See :mod:`.channel_filter`; non-zero means a robot did not adopt a fused estimate
         before reporting again.
         """
-        return sum(channel_filter.fallback_count for channel_filter in self._channel_filters.values())
+        return sum(channel.fallback_count for channel in self._channel_filters.values())
 
     def receive(self, robot_id, step, stamp_s, now_s, landmark_ids, means, covariances,
                 observation_counts):
@@ -285,10 +293,11 @@ class LandmarkBroker:
                 landmark_ids.tolist(), means, covariances, observation_counts):
             try:
                 if landmark_id in duplicated_ids:
-                    raise InvalidEstimateError(
-                        'landmark_id_duplicate', f'landmark id {landmark_id} repeated in one message')
-                validate_estimate(landmark_id, mean, covariance, count, self.config.max_landmark_id,
-                                  self.config.symmetry_rtol, self.config.max_condition_number)
+                    raise InvalidEstimateError('landmark_id_duplicate',
+                                               f'landmark id {landmark_id} repeated in a message')
+                validate_estimate(landmark_id, mean, covariance, count,
+                                  self.config.max_landmark_id, self.config.symmetry_rtol,
+                                  self.config.max_condition_number)
             except InvalidEstimateError as error:
                 self._rejection_counts[error.reason] += 1
                 rejections.append(Rejection(error.reason, landmark_id))
@@ -340,7 +349,7 @@ class LandmarkBroker:
         return fused_map
 
     def live_robots(self, now_s):
-        """Robots whose last accepted message is within the staleness timeout.
+        """Robots whose last accepted stamp is within the staleness timeout of ``now_s``.
 
         Parameters
         ----------
@@ -356,7 +365,7 @@ class LandmarkBroker:
                          if not self._is_stale(robot, now_s))
 
     def stale_robots(self, now_s):
-        """Robots heard from, but not within the staleness timeout.
+        """Robots heard from whose last accepted stamp is beyond the staleness timeout.
 
         Parameters
         ----------
@@ -409,7 +418,7 @@ class LandmarkBroker:
         self._drop_reports(robot_id)
 
     def _is_stale(self, robot, now_s):
-        return robot.last_stamp_s < now_s - self.config.staleness_timeout_s
+        return abs(now_s - robot.last_stamp_s) > self.config.staleness_timeout_s
 
     def _message_rejection(self, robot_id, step, stamp_s, now_s):
         """Reason to reject a whole message, or None (module docstring, in order)."""
@@ -423,6 +432,8 @@ class LandmarkBroker:
             return 'stamp_invalid'
         if stamp_s < now_s - self.config.staleness_timeout_s:
             return 'estimate_stale'
+        if stamp_s > now_s + self.config.staleness_timeout_s:
+            return 'stamp_in_future'
         robot = self._robots.get(robot_id)
         if robot is not None and not self._is_stale(robot, now_s):
             if step <= robot.last_step:

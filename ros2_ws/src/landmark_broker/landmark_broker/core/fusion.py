@@ -260,7 +260,8 @@ def covariance_intersection_weights(information, tolerance=CI_GRADIENT_GAP_TOLER
         if gradient @ newton > 0.0:
             directions.append(newton)
         candidates = [_line_search(weights, information, combined, d) for d in directions]
-        weights = max(candidates, key=lambda w: np.linalg.det(np.einsum('n,nij->ij', w, information)))
+        weights = max(candidates,
+                      key=lambda w: np.linalg.det(np.einsum('n,nij->ij', w, information)))
     return weights
 
 
@@ -353,7 +354,8 @@ def fuse(strategy, means, covariances):
         A mean is not finite or a covariance is not symmetric positive definite.
     """
     if strategy not in _FUSERS:
-        raise ValueError(f'unknown fusion strategy {strategy!r}; expected one of {FUSION_STRATEGIES}')
+        raise ValueError(
+            f'unknown fusion strategy {strategy!r}; expected one of {FUSION_STRATEGIES}')
     means = np.asarray(means, dtype=float)
     covariances = np.asarray(covariances, dtype=float)
     if means.ndim != 2 or means.shape[1:] != (2,) or len(means) == 0 \

@@ -136,4 +136,5 @@ def validate_estimate(landmark_id, mean, covariance, observation_count, max_land
     count = float(observation_count)
     if not (math.isfinite(count) and count >= 1.0 and count == math.floor(count)):
         raise InvalidEstimateError(
-            'observation_count_invalid', f'observation count {observation_count} is not an integer >= 1')
+            'observation_count_invalid',
+            f'observation count {observation_count} is not an integer >= 1')
