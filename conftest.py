@@ -5,9 +5,6 @@ host, so parallel runs and other DDS programs on the machine cannot cross-talk.
 """
 import os
 import random
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -41,57 +38,13 @@ def ros_env():
     return env
 
 
-class NodeProcesses:
-    """Starts commands in their own process groups and stops whole groups at teardown."""
-
-    def __init__(self, env, log_dir: Path):
-        self.env = env
-        self.log_dir = log_dir
-        self.processes = []
-
-    def start(self, name, argv, extra_env=None):
-        env = dict(self.env, **(extra_env or {}))
-        log = open(self.log_dir / f'{name}.log', 'wb')
-        proc = subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
-        proc.log_path = log.name
-        log.close()
-        self.processes.append(proc)
-        return proc
-
-    def start_python(self, name, code_or_module_args, extra_env=None):
-        return self.start(name, [sys.executable, *code_or_module_args], extra_env)
-
-    @staticmethod
-    def signal_group(proc, sig):
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            pass
-
-    def stop(self, proc, timeout_s=10.0):
-        """SIGINT the process group, then SIGKILL it if it has not exited in time."""
-        if proc.poll() is None:
-            self.signal_group(proc, signal.SIGINT)
-            try:
-                proc.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.signal_group(proc, signal.SIGKILL)
-                proc.wait()
-        return proc.returncode
-
-    @staticmethod
-    def output(proc) -> str:
-        return Path(proc.log_path).read_text(errors='replace')
-
-    def stop_all(self):
-        for proc in reversed(self.processes):
-            self.stop(proc)
-
-
 @pytest.fixture
 def nodes(ros_env, tmp_path):
-    """Start node processes with ``nodes.start(name, argv)``; all are stopped at teardown."""
-    launcher = NodeProcesses(ros_env, tmp_path)
+    """A :class:`fastslam_sim.launcher.Launcher` on the test's own domain; logs in tmp_path.
+
+    ``nodes.start(name, argv)`` starts a process in its own group; all are stopped at teardown.
+    """
+    from fastslam_sim.launcher import Launcher  # here: core tests run without the workspace
+    launcher = Launcher(tmp_path / 'logs', ros_env)
     yield launcher
     launcher.stop_all()

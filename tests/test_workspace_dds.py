@@ -13,7 +13,7 @@ def test_every_message_type_crosses_process_boundary(nodes, ros_env):
     received = subprocess.run([sys.executable, HELPER, 'subscribe'], env=ros_env, text=True,
                               capture_output=True, timeout=60)
     assert received.returncode == 0, received.stderr
-    assert publisher.poll() is None, nodes.output(publisher)
+    assert publisher.poll() is None, nodes.output('publisher')
     lines = dict(line.split(' ', 1) for line in received.stdout.splitlines())
     expected = {t.__name__: 'equal' for t in fastslam_message_types()}
     assert lines == expected
