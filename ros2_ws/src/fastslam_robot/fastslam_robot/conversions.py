@@ -1,0 +1,140 @@
+"""The one module that knows both ROS messages and the FastSLAM core's numpy types.
+
+Everything here is a plain function of messages and arrays: no node, no ``rclpy.init()``.
+"""
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from fastslam_msgs.msg import LandmarkEstimate, LandmarkEstimateArray
+from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Quaternion
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from .core import Observations
+
+# Marker ellipses span this many standard deviations along each principal axis.
+ELLIPSE_SIGMAS = 2.0
+
+
+def stamp_to_seconds(stamp: Time) -> float:
+    """A ``builtin_interfaces/Time`` as seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def seconds_to_stamp(seconds: float) -> Time:
+    """Seconds as a ``builtin_interfaces/Time`` (rounded to the nanosecond)."""
+    nanoseconds = round(seconds * 1e9)
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def yaw_of(q: Quaternion) -> float:
+    """Heading [rad] of a quaternion (rotation about z)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def quaternion_of_yaw(yaw: float) -> Quaternion:
+    """A rotation of ``yaw`` [rad] about z."""
+    return Quaternion(z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
+def odometry_sample(msg):
+    """``(stamp [s], (x, y, th))`` of a ``nav_msgs/Odometry`` message."""
+    pose = msg.pose.pose
+    return stamp_to_seconds(msg.header.stamp), (pose.position.x, pose.position.y,
+                                                 yaw_of(pose.orientation))
+
+
+def observations_from_message(msg) -> Observations:
+    """A ``LandmarkObservationArray`` as core :class:`Observations` (not yet validated)."""
+    count = len(msg.observations)
+    ids = np.fromiter((o.landmark_id for o in msg.observations), dtype=np.int64, count=count)
+    xy = np.array([(o.x, o.y) for o in msg.observations], dtype=float).reshape(count, 2)
+    has_covariance = np.fromiter((o.has_covariance for o in msg.observations), dtype=bool,
+                                 count=count)
+    covariances = None
+    if has_covariance.any():
+        covariances = np.array([o.covariance for o in msg.observations],
+                               dtype=float).reshape(count, 2, 2)
+    return Observations(ids=ids, xy=xy, covariances=covariances,
+                        has_covariance=has_covariance if covariances is not None else None)
+
+
+def pose_message(mean) -> Pose:
+    """A planar pose ``(x, y, th)`` as ``geometry_msgs/Pose``."""
+    return Pose(position=Point(x=float(mean[0]), y=float(mean[1])),
+                orientation=quaternion_of_yaw(float(mean[2])))
+
+
+def pose_with_covariance_message(mean, covariance, header: Header) -> PoseWithCovarianceStamped:
+    """Pose ``(3,)`` with covariance ``(3, 3)`` over ``(x, y, th)`` as the 6x6 ROS layout."""
+    msg = PoseWithCovarianceStamped(header=header)
+    msg.pose.pose = pose_message(mean)
+    full = np.zeros((6, 6))
+    index = [0, 1, 5]  # x, y and rotation about z in (x, y, z, roll, pitch, yaw)
+    full[np.ix_(index, index)] = covariance
+    msg.pose.covariance = full.ravel()
+    return msg
+
+
+def pose_stamped_message(mean, header: Header) -> PoseStamped:
+    return PoseStamped(header=header, pose=pose_message(mean))
+
+
+def particle_cloud_message(poses, header: Header) -> PoseArray:
+    """Particle poses ``(N, 3)`` as ``geometry_msgs/PoseArray``."""
+    half = 0.5 * poses[:, 2]
+    sin_half, cos_half = np.sin(half).tolist(), np.cos(half).tolist()
+    return PoseArray(header=header, poses=[
+        Pose(position=Point(x=x, y=y), orientation=Quaternion(z=s, w=c))
+        for (x, y), s, c in zip(poses[:, :2].tolist(), sin_half, cos_half)])
+
+
+def landmark_estimates_message(estimates, header: Header, source: str, step: int,
+                               contributing_robots=()) -> LandmarkEstimateArray:
+    """Core ``LandmarkEstimates`` as ``fastslam_msgs/LandmarkEstimateArray``."""
+    robots = list(contributing_robots)
+    landmarks = [
+        LandmarkEstimate(landmark_id=landmark_id, x=mean[0], y=mean[1],
+                         covariance=covariance.ravel(), observation_count=count,
+                         contributing_robots=robots)
+        for landmark_id, mean, covariance, count in zip(
+            estimates.ids.tolist(), estimates.means.tolist(), estimates.covariances,
+            estimates.observation_counts.tolist())]
+    return LandmarkEstimateArray(header=header, source=source, step=step, landmarks=landmarks)
+
+
+def external_estimates(msg):
+    """Entries of a fused ``LandmarkEstimateArray`` as plain tuples.
+
+    Yields
+    ------
+    tuple
+        ``(landmark_id, mean (2,), covariance (2, 2), observation_count, contributing_robots)``.
+    """
+    for landmark in msg.landmarks:
+        yield (landmark.landmark_id, np.array([landmark.x, landmark.y]),
+               np.asarray(landmark.covariance, dtype=float).reshape(2, 2),
+               landmark.observation_count, tuple(landmark.contributing_robots))
+
+
+def landmark_markers(estimates, header: Header, color=(0.1, 0.4, 0.9)) -> MarkerArray:
+    """Covariance ellipses (flat cylinders, ELLIPSE_SIGMAS wide) and id labels for RViz."""
+    markers = []
+    rgba = ColorRGBA(r=color[0], g=color[1], b=color[2], a=0.5)
+    label_color = ColorRGBA(r=0.1, g=0.1, b=0.1, a=1.0)
+    for landmark_id, mean, covariance in zip(estimates.ids.tolist(), estimates.means,
+                                             estimates.covariances):
+        eigenvalues, eigenvectors = np.linalg.eigh(covariance)
+        major = eigenvectors[:, 1]
+        ellipse = Marker(header=header, ns='covariance', id=landmark_id, type=Marker.CYLINDER,
+                         action=Marker.ADD, color=rgba)
+        ellipse.pose = pose_message((mean[0], mean[1], math.atan2(major[1], major[0])))
+        radii = ELLIPSE_SIGMAS * np.sqrt(np.maximum(eigenvalues[::-1], 0.0))
+        ellipse.scale.x, ellipse.scale.y, ellipse.scale.z = 2 * radii[0], 2 * radii[1], 0.01
+        label = Marker(header=header, ns='ids', id=landmark_id, type=Marker.TEXT_VIEW_FACING,
+                       action=Marker.ADD, text=str(landmark_id), color=label_color)
+        label.pose = pose_message((mean[0] + 0.15, mean[1] + 0.15, 0.0))
+        label.scale.z = 0.25
+        markers += [ellipse, label]
+    return MarkerArray(markers=markers)

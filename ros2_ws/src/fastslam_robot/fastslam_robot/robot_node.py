@@ -1,0 +1,379 @@
+"""One robot's FastSLAM node: odometry and landmark observations in, pose and map out.
+
+    ros2 run fastslam_robot fastslam_node --ros-args -r __ns:=/robot1 -p num_particles:=100
+
+Topics (relative, so the namespace places the robot; QoS in README):
+  in   odom (nav_msgs/Odometry), landmark_observations (fastslam_msgs/LandmarkObservationArray),
+       <fused_topic> (fastslam_msgs/LandmarkEstimateArray, from the landmark broker)
+  out  pose (geometry_msgs/PoseWithCovarianceStamped), path (nav_msgs/Path),
+       particles (geometry_msgs/PoseArray), landmarks (fastslam_msgs/LandmarkEstimateArray),
+       landmark_markers (visualization_msgs/MarkerArray), status (fastslam_msgs/RobotStatus),
+       <estimates_topic> (fastslam_msgs/LandmarkEstimateArray, to the landmark broker)
+"""
+import argparse
+import bisect
+import collections
+import sys
+import time
+
+import numpy as np
+import rclpy
+from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, RobotStatus
+from nav_msgs.msg import Odometry, Path
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Header
+from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
+from visualization_msgs.msg import MarkerArray
+
+from . import conversions
+from .core import FastSlam, FastSlamConfig, InvalidInputError
+from .core.odometry import OdometryTrack
+
+# Inputs and reports: reliable, deep enough that a burst is never dropped.
+STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# Latest state, for viewers that join late (RViz, Foxglove) and robots that restart.
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         history=HistoryPolicy.KEEP_LAST)
+VIEW_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+
+LOG_THROTTLE_S = 5.0
+MAX_PENDING_OBSERVATIONS = 1000
+FILTER_PARAMETERS = (  # FastSlamConfig fields set from parameters of the same name
+    'num_particles', 'new_landmark_weight', 'resampling', 'ess_threshold', 'resampler',
+    'log_weights', 'joseph_form', 'max_landmarks', 'max_observation_range_m',
+    'max_step_distance_m', 'max_step_rotation_rad')
+
+
+def _descriptor(description, read_only=True, float_range=None, integer_range=None):
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if float_range:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(float_range[0]), to_value=float(float_range[1]))]
+    if integer_range:
+        descriptor.integer_range = [IntegerRange(
+            from_value=integer_range[0], to_value=integer_range[1])]
+    return descriptor
+
+
+def _parameter_table(defaults: FastSlamConfig):
+    """(name, default, descriptor) for every parameter; documented again in config/."""
+    return [
+        ('robot_id', '', _descriptor('Robot name used in messages; empty: the namespace')),
+        ('num_particles', defaults.num_particles,
+         _descriptor('Particle count N', integer_range=(1, 100000))),
+        ('motion_noise', [float(v) for v in np.ravel(defaults.motion_noise)],
+         _descriptor('R: row-major 2x2 covariance of (d [m], dth [rad]) noise per control')),
+        ('observation_noise', [float(v) for v in np.ravel(defaults.observation_noise)],
+         _descriptor('Q: row-major 2x2 covariance [m^2] of an observation without its own')),
+        ('new_landmark_weight', defaults.new_landmark_weight,
+         _descriptor('p0: importance weight for a first sighting', float_range=(1e-300, 1e300))),
+        ('resampling', defaults.resampling, _descriptor('every_step (the report) or ess')),
+        ('ess_threshold', defaults.ess_threshold,
+         _descriptor('Resample when ESS < threshold * N (resampling=ess)', float_range=(0.0, 1.0))),
+        ('resampler', defaults.resampler, _descriptor('systematic or multinomial')),
+        ('log_weights', defaults.log_weights, _descriptor('Weights in log space')),
+        ('joseph_form', defaults.joseph_form, _descriptor('Joseph-form covariance update')),
+        ('max_landmarks', defaults.max_landmarks,
+         _descriptor('Map capacity; more landmarks are rejected', integer_range=(1, 1000000))),
+        ('max_observation_range_m', defaults.max_observation_range_m,
+         _descriptor('Observations farther than this [m] are rejected', float_range=(0.0, 1e6))),
+        ('max_step_distance_m', defaults.max_step_distance_m,
+         _descriptor('Largest |d| [m] of one control', float_range=(0.0, 1e6))),
+        ('max_step_rotation_rad', defaults.max_step_rotation_rad,
+         _descriptor('Largest |dth| [rad] of one control', float_range=(0.0, 7.0))),
+        ('seed', 0, _descriptor('Seed of the particle filter\'s random generator',
+                                integer_range=(0, 2**31 - 1))),
+        ('initial_pose_from_odometry', True, _descriptor(
+            'Start the particles at the first odometry pose (odometry starts in the map frame)')),
+        ('initial_pose', [0.0, 0.0, 0.0], _descriptor(
+            'Known start pose [x m, y m, th rad] in the map frame, used when '
+            'initial_pose_from_odometry is false')),
+        ('fusion_enabled', True,
+         _descriptor('Send landmark estimates to the broker and apply fused ones')),
+        ('fusion_mode', defaults.external_estimate_mode,
+         _descriptor('How fused estimates enter the particles: replace (the report) or '
+                     'information_update')),
+        ('wait_for_fusion', False, _descriptor(
+            'Synchronous runs: finish a step only after the broker answered it')),
+        ('fusion_wait_timeout_s', 2.0, _descriptor(
+            'Wall time to wait for the broker before going on alone', float_range=(0.0, 3600.0))),
+        ('estimates_topic', '/fleet/landmark_estimates',
+         _descriptor('Where landmark estimates go to the broker')),
+        ('fused_topic', '/fleet/fused_landmarks', _descriptor('Where fused estimates come from')),
+        ('map_frame', 'map', _descriptor('World frame of poses and landmarks')),
+        ('base_frame', '', _descriptor(
+            'Frame observations must be in; empty: <robot_id>/base_link')),
+        ('max_prediction_interval_s', 0.5, _descriptor(
+            'Predict on odometry alone once it is this far [s] ahead of the last observation; '
+            '0 never', float_range=(0.0, 3600.0))),
+        ('visualization_every_n_steps', 1, _descriptor(
+            'Publish particles, path and markers every n-th step', integer_range=(1, 1000000))),
+    ]
+
+
+class FastSlamNode(Node):
+    """Wires one :class:`FastSlam` filter to its robot's topics and to the broker."""
+
+    def __init__(self):
+        super().__init__('fastslam')
+        for name, default, descriptor in _parameter_table(FastSlamConfig()):
+            self.declare_parameter(name, default, descriptor)
+        def value(name):
+            return self.get_parameter(name).value
+
+        self.robot_id = value('robot_id') or self.get_namespace().strip('/').split('/')[-1]
+        config = FastSlamConfig(
+            motion_noise=tuple(map(tuple, np.reshape(value('motion_noise'), (2, 2)))),
+            observation_noise=tuple(map(tuple, np.reshape(value('observation_noise'), (2, 2)))),
+            external_estimate_mode=value('fusion_mode'),
+            **{name: value(name) for name in FILTER_PARAMETERS}).validate()
+        self.config = config
+        self.rng = np.random.default_rng(value('seed'))
+        self.initial_pose = (None if value('initial_pose_from_odometry')
+                             else tuple(value('initial_pose')))
+        self.fusion_enabled = value('fusion_enabled')
+        self.wait_for_fusion = value('wait_for_fusion') and self.fusion_enabled
+        self.fusion_wait_timeout_s = value('fusion_wait_timeout_s')
+        self.map_frame = value('map_frame')
+        self.base_frame = value('base_frame') or f'{self.robot_id}/base_link'
+        self.max_prediction_interval_s = value('max_prediction_interval_s')
+        self.visualization_every = value('visualization_every_n_steps')
+        self.fused_topic = value('fused_topic')
+
+        self.slam = None  # built at the first odometry sample, which fixes the start
+        self.odometry = OdometryTrack()
+        self.pending = []  # (stamp, step, Observations) sorted by stamp
+        self.last_observation_stamp = -np.inf
+        self.awaiting_fused_step = None  # step held until the broker answers it
+        self.awaiting_since = None
+        self.broker_silent = False  # set after a wait timeout, cleared by the next fused map
+        self.applied_fused_counts = {}  # landmark id -> fused observation count applied
+        self.rejections = collections.Counter()
+        self.steps_processed = 0
+        self.last_step = 0
+        self.last_result = None
+        self.fused_applied = 0
+        self.degenerate_recoveries = 0
+        self.broker_wait_timeouts = 0
+        self.path = Path(header=Header(frame_id=self.map_frame))
+
+        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'pose', VIEW_QOS)
+        self.path_pub = self.create_publisher(Path, 'path', LATCHED_QOS)
+        self.particles_pub = self.create_publisher(PoseArray, 'particles', VIEW_QOS)
+        self.map_pub = self.create_publisher(LandmarkEstimateArray, 'landmarks', LATCHED_QOS)
+        self.markers_pub = self.create_publisher(MarkerArray, 'landmark_markers', LATCHED_QOS)
+        self.status_pub = self.create_publisher(RobotStatus, 'status', STREAM_QOS)
+        self.estimates_pub = None
+        if self.fusion_enabled:
+            self.estimates_pub = self.create_publisher(
+                LandmarkEstimateArray, value('estimates_topic'), STREAM_QOS)
+            self.create_subscription(LandmarkEstimateArray, self.fused_topic, self.on_fused,
+                                     LATCHED_QOS)
+        self.create_subscription(Odometry, 'odom', self.on_odometry, STREAM_QOS)
+        self.create_subscription(LandmarkObservationArray, 'landmark_observations',
+                                 self.on_observations, STREAM_QOS)
+        self.create_timer(0.05, self.check_broker_wait)
+        self.get_logger().info(
+            f'{self.robot_id}: {config.num_particles} particles, resampling={config.resampling}, '
+            f'fusion={"on (" + config.external_estimate_mode + ")" if self.fusion_enabled else "off"}'
+            f'{", synchronous" if self.wait_for_fusion else ""}')
+
+    # ----------------------------------------------------------------- inputs
+    def reject(self, reason, detail):
+        self.rejections[reason] += 1
+        self.get_logger().warning(f'rejected input ({reason}): {detail}',
+                                  throttle_duration_sec=LOG_THROTTLE_S)
+
+    def on_odometry(self, msg):
+        stamp, pose = conversions.odometry_sample(msg)
+        try:
+            self.odometry.add(stamp, pose)
+        except InvalidInputError as error:
+            self.reject(error.reason, error)
+            return
+        if self.slam is None:
+            self.slam = FastSlam(self.config, rng=self.rng,
+                                 initial_pose=self.initial_pose or pose)
+        self.process()
+
+    def on_observations(self, msg):
+        stamp = conversions.stamp_to_seconds(msg.header.stamp)
+        if msg.robot_id and msg.robot_id != self.robot_id:
+            self.reject('observation_wrong_robot', f'robot_id {msg.robot_id!r}')
+        elif msg.header.frame_id != self.base_frame:
+            self.reject('observation_wrong_frame', f'frame {msg.header.frame_id!r}')
+        elif not np.isfinite(stamp) or stamp <= self.last_observation_stamp:
+            self.reject('observation_out_of_order', f'stamp {stamp} after '
+                        f'{self.last_observation_stamp}')
+        elif any(step == msg.step and t == stamp for t, step, _ in self.pending):
+            self.reject('observation_duplicate', f'step {msg.step}')
+        else:
+            if len(self.pending) >= MAX_PENDING_OBSERVATIONS:
+                self.reject('observation_queue_overflow', 'no odometry reaches the oldest')
+                self.pending.pop(0)
+            bisect.insort(self.pending, (stamp, msg.step, conversions.observations_from_message(msg)),
+                          key=lambda entry: entry[0])
+            self.process()
+
+    def on_fused(self, msg):
+        self.broker_silent = False
+        if self.slam is None:
+            return  # the transient-local map reaches a restarted robot again with new data
+        for landmark_id, mean, covariance, count, robots in conversions.external_estimates(msg):
+            if self.robot_id not in robots or self.applied_fused_counts.get(landmark_id) == count:
+                continue
+            try:
+                self.slam.apply_external_estimate(landmark_id, mean, covariance,
+                                                  mode=self.config.external_estimate_mode)
+            except InvalidInputError as error:
+                self.reject('fused_' + error.reason, error)
+                continue
+            self.applied_fused_counts[landmark_id] = count
+            self.fused_applied += 1
+        if self.awaiting_fused_step is not None and msg.step >= self.awaiting_fused_step:
+            self.finish_step()
+
+    # ------------------------------------------------------------- processing
+    def should_wait_for_broker(self):
+        """Synchronous runs hold each step for the broker unless it has gone silent."""
+        return self.wait_for_fusion and not self.broker_silent
+
+    def broker_matched(self):
+        return (self.estimates_pub.get_subscription_count() > 0
+                and self.count_publishers(self.fused_topic) > 0)
+
+    def process(self):
+        """Run the filter over every observation set the odometry now reaches."""
+        while self.slam is not None and self.awaiting_fused_step is None:
+            if self.pending and self.odometry.covers(self.pending[0][0]):
+                if self.should_wait_for_broker() and not self.broker_matched():
+                    self.awaiting_since = self.awaiting_since or time.monotonic()
+                    return  # held until the broker is matched (check_broker_wait)
+                stamp, step, observations = self.pending.pop(0)
+                self.run_step(stamp, step, observations)
+            elif (not self.pending and self.max_prediction_interval_s > 0
+                  and self.odometry.latest_stamp - self.odometry.cursor_time
+                  > self.max_prediction_interval_s):
+                self.predict_to(self.odometry.latest_stamp)
+                self.publish_pose(self.odometry.cursor_time)
+            else:
+                return
+
+    def predict_to(self, stamp):
+        for control in self.odometry.controls_until(stamp):
+            try:
+                self.slam.predict(control)
+            except InvalidInputError as error:
+                self.reject(error.reason, error)
+
+    def run_step(self, stamp, step, observations):
+        self.predict_to(stamp)
+        self.last_observation_stamp = stamp
+        try:
+            self.slam.update(observations)
+        except InvalidInputError as error:
+            self.reject(error.reason, error)
+            observations = None
+        self.last_result = self.slam.resample_if_needed()
+        self.degenerate_recoveries += int(self.last_result.degenerate_weights_recovered)
+        self.last_step = step
+        self.publish_step(stamp, step, observations)
+        if self.should_wait_for_broker():
+            self.awaiting_fused_step, self.awaiting_since = step, time.monotonic()
+        else:
+            self.finish_step()
+
+    def check_broker_wait(self):
+        if self.awaiting_since is None:
+            return
+        if time.monotonic() - self.awaiting_since < self.fusion_wait_timeout_s:
+            if self.awaiting_fused_step is None:
+                self.process()  # held for matching: maybe the broker is matched now
+            return
+        self.broker_wait_timeouts += 1
+        self.broker_silent = True
+        self.get_logger().warning(
+            f'no answer from the broker within {self.fusion_wait_timeout_s} s: going on alone '
+            'until it speaks again', throttle_duration_sec=LOG_THROTTLE_S)
+        if self.awaiting_fused_step is not None:
+            self.finish_step()
+        else:
+            self.awaiting_since = None
+            self.process()
+
+    def finish_step(self):
+        self.awaiting_fused_step = self.awaiting_since = None
+        self.steps_processed += 1
+        self.publish_status()
+        self.process()
+
+    # ---------------------------------------------------------------- outputs
+    def header(self, stamp, frame=None):
+        return Header(stamp=conversions.seconds_to_stamp(stamp), frame_id=frame or self.map_frame)
+
+    def publish_pose(self, stamp):
+        mean, covariance = self.slam.pose_estimate()
+        self.pose_pub.publish(conversions.pose_with_covariance_message(mean, covariance,
+                                                                      self.header(stamp)))
+        return mean
+
+    def publish_step(self, stamp, step, observations):
+        header = self.header(stamp)
+        mean = self.publish_pose(stamp)
+        self.path.header.stamp = header.stamp
+        self.path.poses.append(conversions.pose_stamped_message(mean, header))
+        estimates = self.slam.landmark_estimates()
+        self.map_pub.publish(conversions.landmark_estimates_message(
+            estimates, header, self.robot_id, step, (self.robot_id,)))
+        if self.estimates_pub is not None:
+            observed = (np.unique(observations.ids) if observations is not None
+                        else np.empty(0, dtype=np.int64))
+            self.estimates_pub.publish(conversions.landmark_estimates_message(
+                self.slam.landmark_estimates(observed), header, self.robot_id, step,
+                (self.robot_id,)))
+        if self.steps_processed % self.visualization_every == 0:
+            self.path_pub.publish(self.path)
+            self.particles_pub.publish(conversions.particle_cloud_message(self.slam.poses, header))
+            self.markers_pub.publish(conversions.landmark_markers(estimates, header))
+
+    def publish_status(self):
+        result = self.last_result
+        reasons = sorted(self.rejections)
+        self.status_pub.publish(RobotStatus(
+            header=self.header(self.last_observation_stamp, self.map_frame),
+            robot_id=self.robot_id, step=self.last_step, steps_processed=self.steps_processed,
+            particles=self.config.num_particles,
+            effective_sample_size=float(result.effective_sample_size),
+            resampled=bool(result.resampled), landmarks_mapped=self.slam.num_landmarks,
+            fused_estimates_applied=self.fused_applied,
+            degenerate_weight_recoveries=self.degenerate_recoveries,
+            broker_wait_timeouts=self.broker_wait_timeouts,
+            rejected_reasons=reasons, rejected_counts=[self.rejections[r] for r in reasons]))
+
+
+def main(args=None):
+    argv = sys.argv if args is None else args
+    argparse.ArgumentParser(
+        prog='fastslam_node', description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='Parameters: see config/fastslam_robot.yaml of this package.',
+    ).parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    rclpy.init(args=argv)
+    node = FastSlamNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
