@@ -1,0 +1,204 @@
+"""Landmark broker node: fuses the robots' landmark estimates and sends the fused map back.
+
+    ros2 run landmark_broker landmark_broker --ros-args -p strategy:=covariance_intersection
+
+Topics (QoS in README):
+  in   <estimates_topic> (fastslam_msgs/LandmarkEstimateArray, one per robot step, source = robot)
+  out  <fused_topic> (fastslam_msgs/LandmarkEstimateArray, reliable, transient local: the whole
+       current fused map, so a robot that joins late or restarts gets it at once),
+       ~/status (fastslam_msgs/BrokerStatus)
+"""
+import argparse
+import sys
+import time
+
+import rclpy
+from fastslam_msgs.msg import BrokerStatus, LandmarkEstimateArray
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Header
+
+from . import conversions
+from .core import FUSION_STRATEGIES, BrokerConfig, LandmarkBroker
+
+STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         history=HistoryPolicy.KEEP_LAST)
+LOG_THROTTLE_S = 5.0
+
+
+def _descriptor(description, float_range=None):
+    descriptor = ParameterDescriptor(description=description, read_only=True)
+    if float_range:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(float_range[0]), to_value=float(float_range[1]))]
+    return descriptor
+
+
+PARAMETERS = [
+    ('strategy', 'covariance_intersection',
+     _descriptor(f'Fusion strategy: {", ".join(FUSION_STRATEGIES)}')),
+    ('staleness_timeout_s', 5.0, _descriptor(
+        'Estimates stamped older than this [s] are rejected; robots silent this long are '
+        'stale and left out of fusion', float_range=(0.0, 1e6))),
+    ('allowed_robots', '', _descriptor(
+        'Comma-separated robot ids accepted (and, in synchronous mode, waited for); '
+        'empty: any robot')),
+    ('synchronous', False, _descriptor(
+        'Fuse a step once every expected robot has reported it (deterministic runs)')),
+    ('sync_wait_timeout_s', 1.0, _descriptor(
+        'Synchronous mode: wall time to wait for missing robots before fusing without them',
+        float_range=(0.0, 3600.0))),
+    ('publish_period_s', 0.1, _descriptor(
+        'Free-running mode: period [s] of fusing and publishing', float_range=(0.001, 3600.0))),
+    ('estimates_topic', '/fleet/landmark_estimates', _descriptor('Robots\' reports')),
+    ('fused_topic', '/fleet/fused_landmarks', _descriptor('Fused map out')),
+    ('map_frame', 'map', _descriptor('World frame of the estimates')),
+]
+
+
+class LandmarkBrokerNode(Node):
+    """Wires a :class:`LandmarkBroker` to the robots' reports and the fused map topic."""
+
+    def __init__(self):
+        super().__init__('landmark_broker')
+        for name, default, descriptor in PARAMETERS:
+            self.declare_parameter(name, default, descriptor)
+
+        def value(name):
+            return self.get_parameter(name).value
+
+        allowed = tuple(r.strip() for r in value('allowed_robots').split(',') if r.strip())
+        self.broker = LandmarkBroker(BrokerConfig(
+            strategy=value('strategy'), staleness_timeout_s=value('staleness_timeout_s'),
+            allowed_robots=allowed).validate())
+        self.strategy = value('strategy')
+        self.synchronous = value('synchronous')
+        self.sync_wait_timeout_s = value('sync_wait_timeout_s')
+        self.map_frame = value('map_frame')
+        self.newest_step = None       # newest step any robot reported
+        self.newest_stamp = None
+        self.fused_step = None        # step of the last publication (synchronous mode)
+        self.waiting_since = None     # wall time the newest step started waiting
+        self.absent_robots = set()    # missed a synchronous step; not waited for until heard
+        self.changed = False          # free-running: reports since the last publication
+        self.estimates_received = 0
+        self.fusions = 0
+        self.fused_count = 0
+
+        self.fused_pub = self.create_publisher(LandmarkEstimateArray, value('fused_topic'),
+                                               LATCHED_QOS)
+        self.status_pub = self.create_publisher(BrokerStatus, '~/status', STREAM_QOS)
+        self.create_subscription(LandmarkEstimateArray, value('estimates_topic'),
+                                 self.on_estimates, STREAM_QOS)
+        if self.synchronous:
+            self.create_timer(0.05, self.check_sync_wait)
+        else:
+            self.create_timer(value('publish_period_s'), self.publish_if_changed)
+        self.create_timer(1.0, self.publish_status)
+        self.get_logger().info(
+            f'strategy={self.strategy}, {"synchronous" if self.synchronous else "free-running"}, '
+            f'robots={",".join(allowed) or "any"}')
+
+    def now_s(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_estimates(self, msg):
+        stamp = conversions.stamp_to_seconds(msg.header.stamp)
+        result = self.broker.receive(msg.source, msg.step, stamp, self.now_s(),
+                                     *conversions.estimate_arrays(msg))
+        if result.rejected_reasons:
+            self.get_logger().warning(
+                f'rejected from {msg.source!r} step {msg.step}: '
+                f'{", ".join(sorted(set(result.rejected_reasons)))}',
+                throttle_duration_sec=LOG_THROTTLE_S)
+        if not result.message_accepted:
+            return
+        self.estimates_received += result.accepted
+        self.absent_robots.discard(msg.source)
+        if self.newest_step is None or msg.step > self.newest_step:
+            self.newest_step, self.newest_stamp = msg.step, stamp
+            self.waiting_since = time.monotonic()
+        self.changed = True
+        if self.synchronous:
+            self.fuse_step_if_complete()
+
+    # -------------------------------------------------------- synchronous mode
+    def missing_robots(self):
+        return self.broker.pending_robots(self.newest_step, self.now_s()) - self.absent_robots
+
+    def fuse_step_if_complete(self):
+        if self.newest_step != self.fused_step and not self.missing_robots():
+            self.publish_fused(self.newest_step, self.newest_stamp)
+
+    def check_sync_wait(self):
+        if self.newest_step is None or self.newest_step == self.fused_step:
+            return
+        if time.monotonic() - self.waiting_since < self.sync_wait_timeout_s:
+            return
+        missing = self.missing_robots()
+        self.get_logger().warning(
+            f'step {self.newest_step}: no report from {", ".join(sorted(missing))} within '
+            f'{self.sync_wait_timeout_s} s: fusing without them until they report again')
+        self.absent_robots |= missing
+        self.publish_fused(self.newest_step, self.newest_stamp)
+
+    # ------------------------------------------------------ free-running mode
+    def publish_if_changed(self):
+        if self.changed:
+            self.publish_fused(self.newest_step, self.newest_stamp)
+
+    # ---------------------------------------------------------------- outputs
+    def header(self, stamp):
+        header = Header(frame_id=self.map_frame)
+        nanoseconds = round(stamp * 1e9)
+        header.stamp.sec, header.stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
+        return header
+
+    def publish_fused(self, step, stamp):
+        fused = self.broker.fuse(self.now_s())
+        self.fused_pub.publish(conversions.fused_map_message(
+            fused, self.header(stamp), self.get_name(), step))
+        self.fused_step, self.changed = step, False
+        self.fusions += 1
+        self.fused_count = len(fused)
+        self.publish_status()
+
+    def publish_status(self):
+        now = self.now_s()
+        rejections = self.broker.rejection_counts
+        reasons = sorted(rejections)
+        header = Header(frame_id=self.map_frame, stamp=self.get_clock().now().to_msg())
+        self.status_pub.publish(BrokerStatus(
+            header=header, step=self.fused_step or 0, strategy=self.strategy,
+            live_robots=sorted(self.broker.live_robots(now)),
+            stale_robots=sorted(self.broker.stale_robots(now)),
+            fused_landmarks=self.fused_count, estimates_received=self.estimates_received,
+            fusions=self.fusions, rejected_reasons=reasons,
+            rejected_counts=[rejections[r] for r in reasons]))
+
+
+def main(args=None):
+    argv = sys.argv if args is None else args
+    argparse.ArgumentParser(
+        prog='landmark_broker', description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='Parameters: see config/landmark_broker.yaml of this package.',
+    ).parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    rclpy.init(args=argv)
+    node = LandmarkBrokerNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
