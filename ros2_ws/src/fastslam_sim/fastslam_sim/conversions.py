@@ -1,0 +1,50 @@
+"""The one module of the simulator that knows both ROS messages and the core's numpy types."""
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from fastslam_msgs.msg import (LandmarkEstimate, LandmarkEstimateArray, LandmarkObservation,
+                               LandmarkObservationArray)
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Header
+
+ZERO_COVARIANCE = np.zeros(4)
+
+
+def seconds_to_stamp(seconds: float) -> Time:
+    nanoseconds = round(seconds * 1e9)
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def pose_message(pose) -> Pose:
+    """A planar pose ``(x [m], y [m], th [rad])`` as ``geometry_msgs/Pose``."""
+    return Pose(position=Point(x=float(pose[0]), y=float(pose[1])),
+                orientation=Quaternion(z=math.sin(0.5 * pose[2]), w=math.cos(0.5 * pose[2])))
+
+
+def odometry_message(pose, control, step_period_s, header: Header, child_frame: str) -> Odometry:
+    """Odometry integrated from the commanded controls; twist = the last control per second."""
+    msg = Odometry(header=header, child_frame_id=child_frame)
+    msg.pose.pose = pose_message(pose)
+    msg.twist.twist.linear.x = float(control[0]) / step_period_s
+    msg.twist.twist.angular.z = float(control[1]) / step_period_s
+    return msg
+
+
+def observations_message(robot_id, step, ids, xy, header: Header) -> LandmarkObservationArray:
+    """Body-frame observations; noise is the receiver's default Q, so no covariance is set."""
+    return LandmarkObservationArray(header=header, robot_id=robot_id, step=step, observations=[
+        LandmarkObservation(landmark_id=landmark_id, x=x, y=y)
+        for landmark_id, (x, y) in zip(ids.tolist(), xy.tolist())])
+
+
+def ground_truth_message(pose, header: Header) -> PoseStamped:
+    return PoseStamped(header=header, pose=pose_message(pose))
+
+
+def landmark_map_message(ids, positions, header: Header, step=0) -> LandmarkEstimateArray:
+    """The true map: exact positions, zero covariance, source ``ground_truth``."""
+    return LandmarkEstimateArray(header=header, source='ground_truth', step=step, landmarks=[
+        LandmarkEstimate(landmark_id=landmark_id, x=x, y=y, covariance=ZERO_COVARIANCE)
+        for landmark_id, (x, y) in zip(ids.tolist(), positions.tolist())])

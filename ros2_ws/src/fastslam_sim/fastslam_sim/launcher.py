@@ -1,0 +1,83 @@
+"""Starting and stopping node processes (the runner's and the tests' launcher).
+
+Each node runs in its own session, hence its own process group, and is stopped by
+signalling the whole group: ``ros2 run`` and wrapper scripts do not forward signals.
+"""
+import os
+import signal
+import subprocess
+from pathlib import Path
+
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+
+def executable(package, name):
+    """Path of an installed executable, where ``ros2 run package name`` finds it."""
+    try:
+        path = Path(get_package_prefix(package), 'lib', package, name)
+    except PackageNotFoundError as error:
+        raise FileNotFoundError(f'package {package} is not installed (source setup_env.bash)') \
+            from error
+    if not path.is_file():
+        raise FileNotFoundError(f'{path} does not exist: is the workspace built?')
+    return str(path)
+
+
+class Launcher:
+    """Node processes of one run, each with its log file in ``log_dir``.
+
+    Parameters
+    ----------
+    log_dir : path-like
+        Where ``<name>.log`` gets each process's stdout and stderr.
+    env : dict, optional
+        Environment of the processes; default the current one.
+    """
+
+    def __init__(self, log_dir, env=None):
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = dict(os.environ if env is None else env)
+        self.processes = {}
+
+    def start(self, name, argv, extra_env=None):
+        """Start ``argv`` as process ``name`` in a new process group."""
+        env = dict(self.env, **(extra_env or {}))
+        with open(self.log_path(name), 'wb') as log:
+            process = subprocess.Popen([str(a) for a in argv], env=env, stdout=log,
+                                       stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                       start_new_session=True)
+        self.processes[name] = process
+        return process
+
+    def log_path(self, name):
+        return self.log_dir / f'{name}.log'
+
+    def output(self, process):
+        """Everything a process (given by name or as returned by :meth:`start`) printed."""
+        name = next((n for n, p in self.processes.items() if p is process), process)
+        return self.log_path(name).read_text(errors='replace')
+
+    @staticmethod
+    def signal_group(process, sig):
+        """Send ``sig`` to the process's whole group."""
+        try:
+            os.killpg(process.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def stop(self, name, timeout_s=10.0, sig=signal.SIGINT):
+        """Signal a process group, wait, SIGKILL it if still alive; returns the exit code."""
+        process = self.processes[name]
+        if process.poll() is None:
+            self.signal_group(process, sig)
+            try:
+                process.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.signal_group(process, signal.SIGKILL)
+                process.wait()
+        return process.returncode
+
+    def stop_all(self, timeout_s=10.0):
+        for name in reversed(list(self.processes)):
+            self.stop(name, timeout_s)

@@ -1,0 +1,329 @@
+"""Run one multi-robot FastSLAM experiment end to end, recorded to MCAP, and evaluate it.
+
+    run_scenario --scenario paper_two_robots --seed 7 --particles 100 \\
+                 --fusion covariance_intersection --out bags/demo
+    run_scenario --replay bags/demo --particles 1000 --out bags/demo_1000
+
+Starts the recorder, the landmark broker (unless --fusion none), one FastSLAM node per
+robot and the world simulator (or, with --replay, the bag player) as separate processes
+on the current ROS_DOMAIN_ID, waits for the run to end, stops everything cleanly and
+writes into the output folder:
+
+  metadata.yaml, <name>_0.mcap   the rosbag2 bag of every topic of the run
+  run.yaml                       what was run: options and every node's parameters
+  scenario.yaml                  copy of the scenario file (simulated runs)
+  logs/<node>.log                each process's output
+  summary.json, figures/*.png    the evaluation (see evaluate_run)
+"""
+import argparse
+import json
+import shutil
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from .core.scenario import ScenarioError, load_scenario, shipped_scenario_path
+from .launcher import Launcher, executable
+
+FUSION_CHOICES = ('none', 'mean', 'inverse_covariance', 'covariance_intersection')
+FUSION_MODES = ('information_update', 'replace')
+READY_TOPIC = '/recorder/ready'
+ESTIMATES_TOPIC = '/fleet/landmark_estimates'
+FUSED_TOPIC = '/fleet/fused_landmarks'
+
+# Topics of a run: (name, type, latched). '{r}' is each robot's name.
+ROBOT_TOPICS = [
+    ('/{r}/odom', 'nav_msgs/msg/Odometry', False),
+    ('/{r}/landmark_observations', 'fastslam_msgs/msg/LandmarkObservationArray', False),
+    ('/{r}/ground_truth', 'geometry_msgs/msg/PoseStamped', False),
+    ('/{r}/pose', 'geometry_msgs/msg/PoseWithCovarianceStamped', False),
+    ('/{r}/path', 'nav_msgs/msg/Path', True),
+    ('/{r}/particles', 'geometry_msgs/msg/PoseArray', False),
+    ('/{r}/landmarks', 'fastslam_msgs/msg/LandmarkEstimateArray', True),
+    ('/{r}/landmark_markers', 'visualization_msgs/msg/MarkerArray', True),
+    ('/{r}/status', 'fastslam_msgs/msg/RobotStatus', False),
+]
+WORLD_TOPICS = [
+    ('/clock', 'rosgraph_msgs/msg/Clock', False),
+    ('/landmarks/ground_truth', 'fastslam_msgs/msg/LandmarkEstimateArray', True),
+]
+BROKER_TOPICS = [
+    (ESTIMATES_TOPIC, 'fastslam_msgs/msg/LandmarkEstimateArray', False),
+    (FUSED_TOPIC, 'fastslam_msgs/msg/LandmarkEstimateArray', True),
+    ('/landmark_broker/status', 'fastslam_msgs/msg/BrokerStatus', False),
+]
+
+
+class RunError(Exception):
+    """A run that could not be started or did not complete; the message says why."""
+
+
+def run_topics(robots, fusion):
+    topics = list(WORLD_TOPICS)
+    for robot in robots:
+        topics += [(name.format(r=robot), kind, latched) for name, kind, latched in ROBOT_TOPICS]
+    if fusion != 'none':
+        topics += BROKER_TOPICS
+    return topics
+
+
+def write_parameters(path, parameters):
+    """A ROS parameters file applying ``parameters`` to whichever node loads it."""
+    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': parameters}}, sort_keys=False))
+    return path
+
+
+def _integer_at_least(minimum):
+    def parse(text):
+        value = int(text)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f'must be >= {minimum}, got {value}')
+        return value
+    return parse
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog='run_scenario', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--scenario', default='paper_two_robots',
+                        help='shipped scenario name or YAML path (default %(default)s)')
+    parser.add_argument('--seed', type=_integer_at_least(0), default=None,
+                        help='run seed: the world\'s noise and each robot\'s filter '
+                             '(default: the scenario\'s, or the replayed run\'s)')
+    parser.add_argument('--particles', type=_integer_at_least(1), default=None,
+                        help='particles per robot (default 100, or the replayed run\'s)')
+    parser.add_argument('--fusion', choices=FUSION_CHOICES, default=None,
+                        help='broker strategy, none: robots alone (default '
+                             'covariance_intersection, or the replayed run\'s)')
+    parser.add_argument('--fusion-mode', choices=FUSION_MODES, default=None,
+                        help='how robots apply fused estimates (default information_update)')
+    parser.add_argument('--mode', choices=('synchronous', 'free_running'),
+                        default='synchronous', help='stepping (default %(default)s)')
+    parser.add_argument('--rate-hz', type=float, default=0.0,
+                        help='free-running steps per second (default: the data\'s own)')
+    parser.add_argument('--replay', metavar='BAG',
+                        help='feed a recorded run\'s inputs instead of simulating')
+    parser.add_argument('--robots', help='comma-separated subset of the robots to run')
+    parser.add_argument('--robot-params', metavar='YAML',
+                        help='extra FastSLAM node parameters (a flat mapping) for every robot')
+    parser.add_argument('--out', required=True, help='output folder (the bag folder)')
+    parser.add_argument('--overwrite', action='store_true', help='replace an existing --out')
+    parser.add_argument('--timeout-s', type=float, default=900.0,
+                        help='give up when the run takes longer (default %(default)s)')
+    parser.add_argument('--no-evaluate', action='store_true', help='skip the evaluation')
+    return parser.parse_args(argv)
+
+
+class RunPlan:
+    """Everything a run needs to know before it starts, from options and the input."""
+
+    def __init__(self, options):
+        self.options = options
+        previous = {}
+        if options.replay:
+            bag = Path(options.replay)
+            if not (bag / 'metadata.yaml').is_file():
+                raise RunError(f'{bag}: not a bag folder (no metadata.yaml)')
+            run_file = bag / 'run.yaml'
+            previous = yaml.safe_load(run_file.read_text()) if run_file.is_file() else {}
+            self.input_robots = previous.get('robots') or self.robots_in_bag(bag)
+            self.scenario_name = previous.get('scenario', bag.name)
+            self.seed = options.seed if options.seed is not None else previous.get('seed', 0)
+            self.steps = previous.get('steps')
+            self.scenario = None
+        else:
+            try:
+                path = (Path(options.scenario) if options.scenario.endswith(('.yaml', '.yml'))
+                        else shipped_scenario_path(options.scenario))
+                self.scenario = load_scenario(path)
+            except (ScenarioError, FileNotFoundError, ValueError) as error:
+                raise RunError(str(error)) from error
+            self.scenario_path = path
+            self.scenario_name = self.scenario.name
+            self.input_robots = [robot.name for robot in self.scenario.robots]
+            self.seed = options.seed if options.seed is not None else self.scenario.seed
+            self.steps = self.scenario.steps
+        self.robots = self.select_robots(options.robots)
+        self.particles = options.particles or previous.get('particles', 100)
+        self.fusion = options.fusion or previous.get('fusion', 'covariance_intersection')
+        self.fusion_mode = options.fusion_mode or previous.get('fusion_mode',
+                                                               'information_update')
+        self.previous_robot_parameters = previous.get('robot_parameters', {})
+
+    @staticmethod
+    def robots_in_bag(bag):
+        metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())
+        topics = [t['topic_metadata']['name'] for t in
+                  metadata['rosbag2_bagfile_information']['topics_with_message_count']]
+        return sorted(name.split('/')[1] for name in topics if name.endswith('/landmark_observations'))
+
+    def select_robots(self, selection):
+        if not selection:
+            return list(self.input_robots)
+        robots = [r.strip() for r in selection.split(',') if r.strip()]
+        unknown = sorted(set(robots) - set(self.input_robots))
+        if unknown:
+            raise RunError(f'--robots: {", ".join(unknown)} not in the input '
+                           f'(robots: {", ".join(self.input_robots)})')
+        return robots
+
+    def robot_parameters(self, index, robot):
+        """The FastSLAM node parameters of one robot."""
+        parameters = dict(self.previous_robot_parameters.get(robot, {}))
+        if self.scenario is not None:
+            # The filter is told the noise the world is simulated with.
+            parameters['motion_noise'] = [float(v) for v in self.scenario.motion_noise.ravel()]
+            parameters['observation_noise'] = [float(v) for v in
+                                               self.scenario.observation_noise.ravel()]
+        if self.options.robot_params:
+            parameters.update(yaml.safe_load(Path(self.options.robot_params).read_text()) or {})
+        parameters.update({
+            'use_sim_time': True,
+            'num_particles': self.particles,
+            'seed': self.seed * 1000 + index + 1,
+            'fusion_enabled': self.fusion != 'none',
+            'fusion_mode': self.fusion_mode,
+            'wait_for_fusion': self.fusion != 'none' and self.options.mode == 'synchronous',
+        })
+        return parameters
+
+    def broker_parameters(self):
+        return {'use_sim_time': True, 'strategy': self.fusion,
+                'synchronous': self.options.mode == 'synchronous',
+                'allowed_robots': ','.join(self.robots)}
+
+
+def prepare_output(out, overwrite):
+    out = Path(out)
+    if out.exists():
+        if not overwrite:
+            raise RunError(f'{out} exists: choose another --out or pass --overwrite')
+        shutil.rmtree(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def execute(plan, out):
+    """Start every process, wait for the feeder to finish, stop the rest; returns run info."""
+    options = plan.options
+    work = Path(tempfile.mkdtemp(prefix='run_', dir=out.parent))
+    launcher = Launcher(work / 'logs')
+    topics = run_topics(plan.robots, plan.fusion)
+    recorder_parameters = {
+        'use_sim_time': True, 'output': str(out.resolve()), 'ready_topic': READY_TOPIC,
+        'topics': [f'{name}={kind}' for name, kind, _ in topics],
+        'latched_topics': [name for name, _, latched in topics if latched]}
+    started = time.monotonic()
+    try:
+        launcher.start('recorder', [
+            executable('fastslam_sim', 'bag_recorder'), '--ros-args', '--params-file',
+            write_parameters(work / 'recorder.yaml', recorder_parameters)])
+        if plan.fusion != 'none':
+            launcher.start('landmark_broker', [
+                executable('landmark_broker', 'landmark_broker'), '--ros-args', '--params-file',
+                write_parameters(work / 'broker.yaml', plan.broker_parameters())])
+        robot_parameters = {}
+        for index, robot in enumerate(plan.robots):
+            robot_parameters[robot] = plan.robot_parameters(index, robot)
+            launcher.start(robot, [
+                executable('fastslam_robot', 'fastslam_node'), '--ros-args',
+                '-r', f'__ns:=/{robot}', '--params-file',
+                write_parameters(work / f'{robot}.yaml', robot_parameters[robot])])
+        feeder_parameters = {
+            'use_sim_time': False, 'mode': options.mode, 'rate_hz': options.rate_hz,
+            'required_subscribers': 2, 'required_observers': 1, 'ready_topic': READY_TOPIC,
+            'timing_file': str(work / 'timing.json')}
+        if plan.scenario is not None:
+            feeder_parameters.update(scenario=str(plan.scenario_path), seed=plan.seed)
+            feeder = ('fastslam_sim', 'world_simulator')
+        else:
+            feeder_parameters.update(bag=str(Path(options.replay).resolve()),
+                                     robots=','.join(plan.robots))
+            feeder = ('fastslam_sim', 'bag_player')
+        process = launcher.start('feeder', [executable(*feeder), '--ros-args', '--params-file',
+                                            write_parameters(work / 'feeder.yaml',
+                                                             feeder_parameters)])
+        show_progress(launcher, process, options.timeout_s, started)
+        feeder_code = process.returncode
+        for name in list(launcher.processes):
+            if name not in ('feeder', 'recorder'):
+                launcher.stop(name)
+        recorder_code = launcher.stop('recorder', timeout_s=60.0)
+    finally:
+        launcher.stop_all()
+        logs = work / 'logs'
+        if out.exists():
+            logs = Path(shutil.move(str(logs), out / 'logs'))
+    if feeder_code != 0:
+        raise RunError(f'the {feeder[1]} failed (exit {feeder_code}): see {logs}/feeder.log')
+    if recorder_code != 0:
+        raise RunError(f'the recorder failed (exit {recorder_code}): see {logs}/recorder.log')
+    timing = json.loads((work / 'timing.json').read_text())
+    shutil.rmtree(work, ignore_errors=True)
+    return {'wall_s': time.monotonic() - started, 'robot_parameters': robot_parameters,
+            'broker_parameters': plan.broker_parameters() if plan.fusion != 'none' else None,
+            'feeder_parameters': feeder_parameters, **timing}
+
+
+def show_progress(launcher, process, timeout_s, started):
+    """Echo the feeder's progress lines until it exits; stop it after ``timeout_s``."""
+    shown = 0
+    while process.poll() is None:
+        if time.monotonic() - started > timeout_s:
+            launcher.signal_group(process, signal.SIGINT)
+            process.wait(10)
+            raise RunError(f'the run took longer than {timeout_s} s')
+        time.sleep(0.2)
+        lines = launcher.output(process).splitlines()
+        for line in lines[shown:]:
+            if 'progress:' in line or 'going on without' in line or 'ERROR' in line:
+                print(line.split('] ', 2)[-1].strip(), flush=True)
+        shown = len(lines)
+
+
+def run(argv=None):
+    """Run and evaluate; returns the summary (or None with --no-evaluate)."""
+    options = parse_args(argv)
+    plan = RunPlan(options)
+    out = prepare_output(options.out, options.overwrite)
+    info = execute(plan, out)
+    record = {
+        'scenario': plan.scenario_name, 'seed': plan.seed, 'particles': plan.particles,
+        'fusion': plan.fusion, 'fusion_mode': plan.fusion_mode, 'mode': options.mode,
+        'robots': plan.robots, 'steps': info['steps'], 'wall_s': round(info['wall_s'], 3),
+        'startup_s': round(info['startup_s'], 3), 'stepping_s': round(info['stepping_s'], 3),
+        'replay_of': str(Path(options.replay).resolve()) if options.replay else None,
+        'robot_parameters': info['robot_parameters'],
+        'broker_parameters': info['broker_parameters'],
+        'feeder_parameters': info['feeder_parameters']}
+    (out / 'run.yaml').write_text(yaml.safe_dump(record, sort_keys=False))
+    if plan.scenario is not None:
+        shutil.copyfile(plan.scenario_path, out / 'scenario.yaml')
+    elif (Path(options.replay) / 'scenario.yaml').is_file():
+        shutil.copyfile(Path(options.replay) / 'scenario.yaml', out / 'scenario.yaml')
+    if options.no_evaluate:
+        return None
+    from .evaluate_run import evaluate
+    return evaluate(out)
+
+
+def main(argv=None):
+    try:
+        summary = run(sys.argv[1:] if argv is None else argv)
+    except (RunError, FileNotFoundError) as error:
+        print(f'run_scenario: error: {error}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('run_scenario: interrupted', file=sys.stderr)
+        return 130
+    if summary is not None:
+        print(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

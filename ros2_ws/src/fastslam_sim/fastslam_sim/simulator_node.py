@@ -1,0 +1,94 @@
+"""World simulator node: drives every robot of a scenario and publishes what each senses.
+
+    ros2 run fastslam_sim world_simulator --ros-args -p scenario:=paper_two_robots
+
+Topics, per robot under its namespace (/robot1/...), QoS in README:
+  odom (nav_msgs/Odometry, integrated from the commanded controls),
+  landmark_observations (fastslam_msgs/LandmarkObservationArray),
+  ground_truth (geometry_msgs/PoseStamped)
+and /landmarks/ground_truth (fastslam_msgs/LandmarkEstimateArray, latched), /clock.
+
+Synchronous mode publishes step k + 1 only after every robot reported step k on its
+``status`` topic; free-running mode publishes at ``rate_hz`` whatever the robots do.
+The node exits when the scenario's last step is done.
+"""
+import sys
+
+import numpy as np
+from rosgraph_msgs.msg import Clock
+
+from . import conversions
+from .core.models import motion_step
+from .core.scenario import ScenarioError, load_scenario, shipped_scenario_path
+from .core.world import World
+from .input_feeder import InputFeeder, descriptor, run_feeder
+
+SIMULATOR_PARAMETERS = [
+    ('scenario', 'paper_two_robots', descriptor('Shipped scenario name or path to a YAML file')),
+    ('seed', -1, descriptor('Run seed; -1: the scenario\'s', integer_range=(-1, 2**31 - 1))),
+    ('start_time_s', 1.0, descriptor('Simulated time [s] of the start poses',
+                                     float_range=(0.0, 1e9))),
+]
+
+
+class WorldSimulatorNode(InputFeeder):
+    """Steps a :class:`World` and publishes each robot's odometry, observations and truth."""
+
+    def __init__(self):
+        super().__init__('world_simulator', SIMULATOR_PARAMETERS)
+        scenario = self.value('scenario')
+        path = scenario if scenario.endswith(('.yaml', '.yml')) else shipped_scenario_path(scenario)
+        self.scenario = load_scenario(path)
+        seed = self.value('seed')
+        self.world = World(self.scenario, seed=None if seed < 0 else seed)
+        self.start_time_s = self.value('start_time_s')
+        self.odometry_poses = {r.name: np.array(r.start_pose, dtype=float)
+                               for r in self.scenario.robots}
+        self.setup_feeder([r.name for r in self.scenario.robots], self.scenario.step_period_s,
+                          self.scenario.steps)
+        self.get_logger().info(
+            f'scenario {self.scenario.name} ({path}), seed {self.world.seed}, '
+            f'{len(self.robots)} robot(s), {self.scenario.steps} steps, {self.mode}')
+
+    def publish_start(self):
+        """The true map and every robot's start: first odometry sample and truth."""
+        t = self.start_time_s
+        self.clock_pub.publish(Clock(clock=conversions.seconds_to_stamp(t)))
+        self.map_pub.publish(conversions.landmark_map_message(
+            self.scenario.landmark_ids, self.scenario.landmark_positions,
+            self.header(t, self.map_frame)))
+        for name, pose in self.world.true_poses().items():
+            odom, _, truth = self.pubs[name]
+            odom.publish(conversions.odometry_message(
+                self.odometry_poses[name], (0.0, 0.0), self.step_period_s,
+                self.header(t, f'{name}/odom'), f'{name}/base_link'))
+            truth.publish(conversions.ground_truth_message(pose, self.header(t, self.map_frame)))
+
+    def publish_next_step(self):
+        k = self.world.step_index
+        steps = self.world.step()
+        t = self.start_time_s + (k + 1) * self.step_period_s
+        self.clock_pub.publish(Clock(clock=conversions.seconds_to_stamp(t)))
+        for name, robot_step in steps.items():
+            odom, observations, truth = self.pubs[name]
+            # Odometry integrates the commanded control with the motion model, noise-free.
+            self.odometry_poses[name] = motion_step(self.odometry_poses[name], robot_step.control,
+                                                    np.zeros(2))
+            odom.publish(conversions.odometry_message(
+                self.odometry_poses[name], robot_step.control, self.step_period_s,
+                self.header(t, f'{name}/odom'), f'{name}/base_link'))
+            truth.publish(conversions.ground_truth_message(robot_step.true_pose,
+                                                           self.header(t, self.map_frame)))
+            observations.publish(conversions.observations_message(
+                name, k, robot_step.observed_ids, robot_step.observed_xy,
+                self.header(t, f'{name}/base_link')))
+        return k
+
+
+def main(args=None):
+    return run_feeder(WorldSimulatorNode, sys.argv if args is None else args, __doc__,
+                      (ScenarioError, ValueError))
+
+
+if __name__ == '__main__':
+    sys.exit(main())
