@@ -1,0 +1,162 @@
+"""Configuration of the FastSLAM core: one frozen dataclass, validated in one place."""
+import dataclasses
+import math
+
+import numpy as np
+
+from .errors import ConfigError
+from .models import covariance_problem
+
+RESAMPLING_POLICIES = ('ess', 'every_step')
+RESAMPLERS = ('systematic', 'multinomial')
+EXTERNAL_ESTIMATE_MODES = ('replace', 'information_update')
+
+
+@dataclasses.dataclass(frozen=True)
+class FastSlamConfig:
+    """Parameters of one robot's FastSLAM 1.0 filter.
+
+    The defaults are chosen for the running system; :meth:`as_in_report` gives the
+    report's exact algorithm. Each option that departs from the report keeps the report's
+    behaviour available.
+
+    Attributes
+    ----------
+    num_particles : int
+        Number of particles ``N``.
+    motion_noise : tuple of tuple of float, shape (2, 2)
+        ``R``, covariance of ``(v1 [m], v2 [rad])`` added to the control (eqs. 1-3);
+        symmetric positive semidefinite (zero noise is allowed).
+    observation_noise : tuple of tuple of float, shape (2, 2)
+        ``Q`` [m^2], covariance of an observation in the robot frame (eqs. 4-5);
+        symmetric positive definite. An observation that carries its own covariance
+        uses that instead.
+    new_landmark_weight : float
+        ``p0``, importance factor of a particle for a landmark it sees for the first
+        time (Algorithm 1, line 10). All particles see a landmark for the first time in
+        the same step, so ``p0`` cancels when the weights are normalised; it only scales
+        linear weights. Default 1.0 (no scaling).
+    resampling : {'ess', 'every_step'}
+        ``'every_step'`` resamples after every update (the report). ``'ess'`` (default)
+        resamples only when the effective sample size ``1 / sum(w^2)`` falls below
+        ``ess_threshold * N``, which keeps particle diversity when observations carry
+        little information and saves the O(N M) copy of the maps.
+    ess_threshold : float
+        Fraction of ``N`` in ``(0, 1]`` below which ``'ess'`` resamples. Default 0.5, the
+        usual choice (e.g. Doucet et al.).
+    resampler : {'systematic', 'multinomial'}
+        ``'systematic'`` (low-variance, default) draws one uniform number and adds less
+        resampling noise; ``'multinomial'`` draws ``N`` (the report's plain "resample").
+    log_weights : bool
+        Keep weights in log space (default) so products of many likelihoods cannot
+        underflow; False keeps linear weights as the report does.
+    joseph_form : bool
+        Covariance update ``(I-KH) S (I-KH)^T + K Q K^T`` (default), which stays positive
+        semidefinite under rounding; False uses the report's ``(I-KH) S``.
+    external_estimate_mode : {'replace', 'information_update'}
+        Default mode of :meth:`FastSlam.apply_external_estimate`. ``'replace'`` is the
+        report's; ``'information_update'`` (default) keeps each particle's own
+        conditioning on its path.
+    max_landmarks : int
+        Upper bound on the map size; a new landmark beyond it is rejected (``map_full``).
+        Memory: 49 bytes per particle per landmark slot (twice that while resampling).
+    max_observation_range_m : float
+        Observations farther than this [m] are rejected (``observation_out_of_range``).
+        Default 10.0, 2.5 times the report's 4 m sensor range.
+    max_step_distance_m : float
+        Bound on ``|d|`` [m] of one control (``control_out_of_range``).
+    max_step_rotation_rad : float
+        Bound on ``|dth|`` [rad] of one control (``control_out_of_range``).
+    """
+
+    num_particles: int = 100
+    motion_noise: tuple = ((0.01, 0.0), (0.0, 0.0003))
+    observation_noise: tuple = ((0.01, 0.0), (0.0, 0.01))
+    new_landmark_weight: float = 1.0
+    resampling: str = 'ess'
+    ess_threshold: float = 0.5
+    resampler: str = 'systematic'
+    log_weights: bool = True
+    joseph_form: bool = True
+    external_estimate_mode: str = 'information_update'
+    max_landmarks: int = 1024
+    max_observation_range_m: float = 10.0
+    max_step_distance_m: float = 1.0
+    max_step_rotation_rad: float = math.pi
+
+    @classmethod
+    def as_in_report(cls, **overrides):
+        """Configuration of the report's exact algorithm.
+
+        Resampling every step, multinomial resampler, linear weights, ``(I-KH) S``
+        covariance update, external estimates replacing the particles' own.
+
+        Parameters
+        ----------
+        **overrides
+            Other fields to set, e.g. ``num_particles``, ``motion_noise``.
+
+        Returns
+        -------
+        FastSlamConfig
+        """
+        report = dict(resampling='every_step', resampler='multinomial', log_weights=False,
+                      joseph_form=False, external_estimate_mode='replace')
+        report.update(overrides)
+        return cls(**report)
+
+    def validate(self):
+        """Check every field.
+
+        Returns
+        -------
+        FastSlamConfig
+            ``self``, so that ``FastSlamConfig(...).validate()`` can be chained.
+
+        Raises
+        ------
+        ConfigError
+            Naming the first invalid field.
+        """
+        _require_int(self, 'num_particles', 1)
+        _require_int(self, 'max_landmarks', 1)
+        for name, positive_definite in (('motion_noise', False), ('observation_noise', True)):
+            matrix = np.asarray(getattr(self, name), dtype=float)
+            if matrix.shape != (2, 2):
+                raise ConfigError(name, f'must be 2x2, got shape {matrix.shape}')
+            problem = covariance_problem(matrix, positive_definite)
+            if problem is not None:
+                raise ConfigError(name, problem)
+        _require_positive(self, 'new_landmark_weight')
+        _require_choice(self, 'resampling', RESAMPLING_POLICIES)
+        _require_choice(self, 'resampler', RESAMPLERS)
+        _require_choice(self, 'external_estimate_mode', EXTERNAL_ESTIMATE_MODES)
+        if not 0.0 < self.ess_threshold <= 1.0:
+            raise ConfigError('ess_threshold', f'must be in (0, 1], got {self.ess_threshold}')
+        for name in ('max_observation_range_m', 'max_step_distance_m', 'max_step_rotation_rad'):
+            _require_positive(self, name)
+        for name in ('log_weights', 'joseph_form'):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ConfigError(name, 'must be a bool')
+        return self
+
+
+def _require_int(config, name, minimum):
+    value = getattr(config, name)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ConfigError(name, f'must be an integer, got {value!r}')
+    if value < minimum:
+        raise ConfigError(name, f'must be >= {minimum}, got {value}')
+
+
+def _require_positive(config, name):
+    value = getattr(config, name)
+    if not (isinstance(value, (int, float, np.integer, np.floating))
+            and math.isfinite(value) and value > 0):
+        raise ConfigError(name, f'must be a finite number > 0, got {value!r}')
+
+
+def _require_choice(config, name, choices):
+    value = getattr(config, name)
+    if value not in choices:
+        raise ConfigError(name, f'must be one of {choices}, got {value!r}')
