@@ -1,0 +1,180 @@
+"""Bad input raises its ValueError subclass with a machine-readable reason, changing nothing."""
+import numpy as np
+import pytest
+
+from fastslam_robot.core import (FastSlam, FastSlamConfig, InvalidControlError,
+                                 InvalidEstimateError, InvalidInputError,
+                                 InvalidObservationError, Observations)
+
+GOOD_CONTROL = (0.1, 0.05)
+NOT_SYMMETRIC = [[0.01, 0.002], [0.0, 0.01]]
+NOT_POSITIVE_DEFINITE = [[0.01, 0.02], [0.02, 0.01]]
+
+
+def observations(ids=(1,), xy=((1.0, 0.5),), covariances=None, has_covariance=None):
+    return Observations(ids=np.array(ids), xy=np.array(xy, dtype=float),
+                        covariances=None if covariances is None else np.array(covariances),
+                        has_covariance=has_covariance)
+
+
+@pytest.fixture
+def slam():
+    """A filter with three landmarks mapped, a cap of four, and uneven weights."""
+    config = FastSlamConfig(num_particles=6, max_landmarks=4, max_step_distance_m=0.5,
+                            max_step_rotation_rad=0.5, max_observation_range_m=5.0)
+    filter_ = FastSlam(config, np.random.default_rng(1), initial_pose=(0.0, 0.0, 0.3))
+    filter_.step(GOOD_CONTROL, observations(ids=[1, 2, 3], xy=[[1.0, 0.5], [2.0, -1.0],
+                                                               [3.0, 0.0]]))
+    filter_.step(GOOD_CONTROL, observations(ids=[1, 2], xy=[[0.9, 0.5], [1.9, -1.1]]))
+    return filter_
+
+
+def snapshot(slam):
+    return {
+        'poses': slam.poses.copy(), 'weights': slam.weights,
+        'means': slam.landmark_means.copy(), 'covs': slam.landmark_covariances.copy(),
+        'seen': slam.landmark_seen.copy(), 'ids': slam.landmark_ids.copy(),
+        'estimates': slam.landmark_estimates(),
+        'rng': slam._rng.bit_generator.state,
+    }
+
+
+def assert_unchanged(slam, before):
+    after = snapshot(slam)
+    assert after['rng'] == before['rng']  # not even a random draw was consumed
+    for key in ('poses', 'weights', 'means', 'covs', 'seen', 'ids'):
+        np.testing.assert_array_equal(after[key], before[key])
+    np.testing.assert_array_equal(after['estimates'].observation_counts,
+                                  before['estimates'].observation_counts)
+
+
+BAD_STEPS = {
+    'control_non_finite': ((np.nan, 0.0), observations(), InvalidControlError),
+    'control_infinite': ((0.1, np.inf), observations(), InvalidControlError),
+    'control_out_of_range': ((0.6, 0.0), observations(), InvalidControlError),
+    'control_rotation_out_of_range': ((0.1, -0.7), observations(), InvalidControlError),
+    'control_shape_invalid': ((0.1, 0.0, 0.0), observations(), InvalidControlError),
+    'observation_non_finite': (GOOD_CONTROL, observations(xy=[[np.nan, 1.0]]),
+                               InvalidObservationError),
+    'observation_out_of_range': (GOOD_CONTROL, observations(ids=[1, 2],
+                                                            xy=[[1.0, 0.0], [4.0, 3.1]]),
+                                 InvalidObservationError),
+    'landmark_id_negative': (GOOD_CONTROL, observations(ids=[1, -4], xy=[[1, 0], [2, 0]]),
+                             InvalidObservationError),
+    'covariance_not_symmetric': (GOOD_CONTROL, observations(covariances=[NOT_SYMMETRIC]),
+                                 InvalidObservationError),
+    'covariance_not_positive_definite': (
+        GOOD_CONTROL, observations(covariances=[NOT_POSITIVE_DEFINITE]),
+        InvalidObservationError),
+    'covariance_non_finite': (GOOD_CONTROL, observations(covariances=[[[np.nan, 0], [0, 1]]]),
+                              InvalidObservationError),
+    'map_full': (GOOD_CONTROL, observations(ids=[1, 8, 9, 8], xy=[[1, 0]] * 4),
+                 InvalidObservationError),
+}
+
+
+@pytest.mark.parametrize('case', BAD_STEPS)
+def test_bad_step_raises_its_reason_and_changes_nothing(slam, case):
+    control, obs, error_type = BAD_STEPS[case]
+    reason = case.replace('_infinite', '_non_finite').replace('_rotation', '')
+    before = snapshot(slam)
+    with pytest.raises(error_type) as error:
+        slam.step(control, obs)
+    assert isinstance(error.value, InvalidInputError) and isinstance(error.value, ValueError)
+    assert error.value.reason == reason
+    assert_unchanged(slam, before)
+
+
+@pytest.mark.parametrize('case', [c for c in BAD_STEPS if not c.startswith('control')])
+def test_bad_update_changes_nothing(slam, case):
+    _, obs, _ = BAD_STEPS[case]
+    before = snapshot(slam)
+    with pytest.raises(InvalidObservationError):
+        slam.update(obs)
+    assert_unchanged(slam, before)
+
+
+def test_bad_predict_changes_nothing(slam):
+    before = snapshot(slam)
+    with pytest.raises(InvalidControlError) as error:
+        slam.predict((np.nan, 0.0))
+    assert error.value.reason == 'control_non_finite'
+    assert_unchanged(slam, before)
+
+
+def test_the_map_may_fill_up_exactly(slam):
+    result = slam.step(GOOD_CONTROL, observations(ids=[7, 7], xy=[[1.0, 0.0], [1.0, 0.1]]))
+    assert result.new_landmarks == (7,) and slam.num_landmarks == 4
+    with pytest.raises(InvalidEstimateError) as error:
+        slam.apply_external_estimate(8, (1.0, 1.0), np.eye(2))
+    assert error.value.reason == 'map_full'
+    slam.apply_external_estimate(7, (1.0, 1.0), np.eye(2))  # a mapped landmark is fine
+
+
+def test_unused_covariance_rows_are_not_checked(slam):
+    obs = observations(ids=[1, 2], xy=[[1.0, 0.5], [2.0, -1.0]],
+                       covariances=[NOT_POSITIVE_DEFINITE, [[0.02, 0.0], [0.0, 0.02]]],
+                       has_covariance=np.array([False, True]))
+    slam.step(GOOD_CONTROL, obs)
+
+
+@pytest.mark.parametrize('kwargs,reason', [
+    (dict(ids=np.array([1.5]), xy=[[1.0, 0.0]]), 'landmark_id_not_integer'),
+    (dict(ids=np.array([1, 2]), xy=[[1.0, 0.0]]), 'observation_shape_invalid'),
+    (dict(ids=np.array([[1]]), xy=[[1.0, 0.0]]), 'observation_shape_invalid'),
+    (dict(ids=np.array([1]), xy=[[1.0, 0.0]], covariances=np.eye(2)),
+     'observation_shape_invalid'),
+    (dict(ids=np.array([1]), xy=[[1.0, 0.0]], covariances=np.eye(2)[None],
+          has_covariance=np.array([1])), 'observation_shape_invalid'),
+    (dict(ids=np.array([1]), xy=[[1.0, 0.0]], has_covariance=np.array([True])),
+     'observation_shape_invalid'),
+])
+def test_malformed_observations_are_rejected_on_construction(kwargs, reason):
+    with pytest.raises(InvalidObservationError) as error:
+        Observations(**kwargs)
+    assert error.value.reason == reason
+
+
+def test_empty_observations_are_fine(slam):
+    assert len(Observations(ids=[], xy=[])) == 0
+    result = slam.step(GOOD_CONTROL, Observations.empty())
+    assert result.new_landmarks == () and result.updated_landmarks == ()
+
+
+BAD_ESTIMATES = {
+    'landmark_id_negative': (-1, (1.0, 1.0), np.eye(2)),
+    'landmark_id_not_integer': (2.0, (1.0, 1.0), np.eye(2)),
+    'landmark_id_bool': (True, (1.0, 1.0), np.eye(2)),
+    'estimate_non_finite': (2, (np.nan, 1.0), np.eye(2)),
+    'estimate_shape_invalid': (2, (1.0, 1.0, 0.0), np.eye(2)),
+    'covariance_not_symmetric': (2, (1.0, 1.0), NOT_SYMMETRIC),
+    'covariance_not_positive_definite': (2, (1.0, 1.0), NOT_POSITIVE_DEFINITE),
+    'covariance_non_finite': (2, (1.0, 1.0), [[np.inf, 0.0], [0.0, 1.0]]),
+    'map_full': (99, (1.0, 1.0), np.eye(2)),
+}
+
+
+@pytest.mark.parametrize('case', BAD_ESTIMATES)
+@pytest.mark.parametrize('mode', ['replace', 'information_update'])
+def test_bad_external_estimate_raises_its_reason_and_changes_nothing(slam, case, mode):
+    slam.apply_external_estimate(4, (5.0, 5.0), np.eye(2))  # fill the map
+    landmark_id, mean, cov = BAD_ESTIMATES[case]
+    before = snapshot(slam)
+    with pytest.raises(InvalidEstimateError) as error:
+        slam.apply_external_estimate(landmark_id, mean, cov, mode=mode)
+    assert error.value.reason == case.replace('_bool', '_not_integer')
+    assert_unchanged(slam, before)
+
+
+def test_unknown_mode_is_a_programming_error(slam):
+    with pytest.raises(ValueError) as error:
+        slam.apply_external_estimate(1, (1.0, 1.0), np.eye(2), mode='average')
+    assert not isinstance(error.value, InvalidInputError)
+
+
+def test_invalid_initial_pose():
+    with pytest.raises(InvalidInputError) as error:
+        FastSlam(FastSlamConfig(), np.random.default_rng(0), initial_pose=(0.0, np.nan, 0.0))
+    assert error.value.reason == 'initial_pose_invalid'
+    with pytest.raises(TypeError):
+        FastSlam(FastSlamConfig(), rng=np.random.RandomState(0))
