@@ -1,0 +1,63 @@
+"""A separate process that watches topics and reports what it saw, as JSON (a test helper).
+
+    python topic_probe.py --seconds 30 --until /robot1/odom:501 TOPIC=TYPE[@latched] ...
+
+Prints one JSON object: per topic the message count, the types the graph offers, and each
+publisher's offered QoS (reliability, durability, history depth). Stops after --seconds or
+once every --until topic reached its count.
+"""
+import argparse
+import importlib
+import json
+import time
+
+import rclpy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+
+def message_class(type_name):
+    package, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument('--seconds', type=float, default=30.0)
+    parser.add_argument('--until', action='append', default=[], help='TOPIC:COUNT')
+    parser.add_argument('topics', nargs='+', help='TOPIC=TYPE, @latched for transient local')
+    args = parser.parse_args()
+    rclpy.init()
+    node = rclpy.create_node('topic_probe')
+    counts, subscriptions = {}, []
+    for spec in args.topics:
+        topic, _, type_name = spec.partition('=')
+        latched = type_name.endswith('@latched')
+        qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                         else DurabilityPolicy.VOLATILE)
+        counts[topic] = 0
+        subscriptions.append(node.create_subscription(
+            message_class(type_name.removesuffix('@latched')), topic,
+            lambda _msg, t=topic: counts.__setitem__(t, counts[t] + 1), qos))
+    until = {t: int(c) for t, _, c in (u.rpartition(':') for u in args.until)}
+    deadline = time.monotonic() + args.seconds
+    while time.monotonic() < deadline and any(counts[t] < c for t, c in until.items()):
+        rclpy.spin_once(node, timeout_sec=0.05)
+    graph = dict(node.get_topic_names_and_types())
+    report = {}
+    for topic in counts:
+        publishers = node.get_publishers_info_by_topic(topic)
+        report[topic] = {
+            'count': counts[topic], 'types': graph.get(topic, []),
+            'publishers': [{'node': p.node_name,
+                            'reliability': p.qos_profile.reliability.name,
+                            'durability': p.qos_profile.durability.name,
+                            'depth': p.qos_profile.depth} for p in publishers]}
+    print(json.dumps(report), flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
