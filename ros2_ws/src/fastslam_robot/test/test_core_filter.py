@@ -283,3 +283,20 @@ def test_invalid_configuration_is_rejected(field, value):
     assert error.value.field == field
     with pytest.raises(ConfigError):
         FastSlam(FastSlamConfig(**{field: value}), np.random.default_rng(0))
+
+
+def test_the_pieces_compose_to_a_step():
+    config = FastSlamConfig(num_particles=30)
+    whole = FastSlam(config, np.random.default_rng(15), initial_pose=(3.0, 0.0, math.pi / 2))
+    pieces = FastSlam(config, np.random.default_rng(15), initial_pose=(3.0, 0.0, math.pi / 2))
+    for control, observations in circling_steps(80, seed=16):
+        expected = whole.step(control, observations)
+        pieces.predict(control)
+        update = pieces.update(observations)
+        result = pieces.resample_if_needed()
+        assert result == expected
+        assert update.new_landmarks == result.new_landmarks
+        assert update.updated_landmarks == result.updated_landmarks
+    np.testing.assert_array_equal(whole.poses, pieces.poses)
+    np.testing.assert_array_equal(whole.landmark_means, pieces.landmark_means)
+    assert pieces.resample_if_needed().new_landmarks == ()  # reported once

@@ -142,7 +142,7 @@ class UpdateResult:
 
 @dataclasses.dataclass(frozen=True)
 class StepResult:
-    """Outcome of :meth:`FastSlam.step`.
+    """Outcome of :meth:`FastSlam.step`, or of the updates a ``resample_if_needed`` closes.
 
     Attributes
     ----------
@@ -236,7 +236,7 @@ class FastSlam:
         self._slot_ids = np.zeros(capacity, dtype=np.int64)
         self._observation_counts = np.zeros(capacity, dtype=np.int64)
         self._slot_of = {}
-        self._updates_since_resampling = []  # UpdateResults reported by resample_if_needed
+        self._start_step_summary()
 
     # -- state -------------------------------------------------------------------------
 
@@ -384,13 +384,12 @@ class FastSlam:
                      or ess < config.ess_threshold * self.num_particles)
         if resampled:
             self.resample()
-        updates, self._updates_since_resampling = self._updates_since_resampling, []
-        return StepResult(
-            effective_sample_size=ess, resampled=resampled,
-            degenerate_weights_recovered=any(u.degenerate_weights_recovered for u in updates),
-            new_landmarks=tuple(dict.fromkeys(i for u in updates for i in u.new_landmarks)),
-            updated_landmarks=tuple(dict.fromkeys(
-                i for u in updates for i in u.updated_landmarks)))
+        result = StepResult(effective_sample_size=ess, resampled=resampled,
+                            degenerate_weights_recovered=self._step_recovered,
+                            new_landmarks=tuple(self._step_new_landmarks),
+                            updated_landmarks=tuple(self._step_updated_landmarks))
+        self._start_step_summary()
+        return result
 
     def resample(self):
         """Draw ``N`` particles by the configured resampler; weights become uniform.
@@ -450,15 +449,18 @@ class FastSlam:
             slots = np.argsort(self._slot_ids[:self.num_landmarks], kind='stable')
         else:
             slots = np.array([self._slot_of[int(i)] for i in ids], dtype=np.intp)
-        seen = self._seen[:, slots]
-        w = self.weights[:, None] * seen
+        w = self.weights[:, None] * np.take(self._seen, slots, axis=1)
         w /= w.sum(axis=0)  # renormalise over the particles that have seen the landmark
-        means_k = self._means[:, slots]
-        means = np.einsum('nm,nmi->mi', w, means_k)
-        spread = means_k - means
-        covariances = (np.einsum('nm,nmij->mij', w, self._covs[:, slots])
-                       + np.einsum('nm,nmi,nmj->mij', w, spread, spread))
-        covariances = 0.5 * (covariances + covariances.transpose(0, 2, 1))
+        means_k = np.take(self._means, slots, axis=1)
+        covs_k = np.take(self._covs, slots, axis=1)
+        mx, my = means_k[..., 0], means_k[..., 1]
+        mean_x, mean_y = (w * mx).sum(axis=0), (w * my).sum(axis=0)  # sum w mu_k
+        dx, dy = mx - mean_x, my - mean_y
+        cov_xx = (w * (covs_k[..., 0, 0] + dx * dx)).sum(axis=0)  # sum w (Sigma_k + d d^T)
+        cov_xy = (w * (covs_k[..., 0, 1] + dx * dy)).sum(axis=0)
+        cov_yy = (w * (covs_k[..., 1, 1] + dy * dy)).sum(axis=0)
+        means = np.stack([mean_x, mean_y], axis=-1)
+        covariances = np.stack([cov_xx, cov_xy, cov_xy, cov_yy], axis=-1).reshape(-1, 2, 2)
         return LandmarkEstimates(ids=self._slot_ids[slots].copy(), means=means,
                                  covariances=covariances,
                                  observation_counts=self._observation_counts[slots].copy())
@@ -525,6 +527,12 @@ class FastSlam:
         self._seen[:, slot] = True
 
     # -- internals ---------------------------------------------------------------------
+
+    def _start_step_summary(self):
+        """Forget the updates reported; the next resample_if_needed reports later ones."""
+        self._step_recovered = False
+        self._step_new_landmarks = {}  # ids in order of appearance (dicts keep order)
+        self._step_updated_landmarks = {}
 
     def _set_uniform_weights(self):
         n = self._weight_values.shape[0]
@@ -634,6 +642,7 @@ class FastSlam:
         self._poses[:, 2] = wrap_angle(heading)
 
     def _update(self, ids, xy, noise):
+        """Update with validated observations: ids (K,), xy (K, 2), noise (K, 3)."""
         id_list = ids.tolist()
         new_landmarks = tuple(dict.fromkeys(i for i in id_list if i not in self._slot_of))
         updated_landmarks = tuple(dict.fromkeys(i for i in id_list if i in self._slot_of))
@@ -659,7 +668,9 @@ class FastSlam:
         result = UpdateResult(
             degenerate_weights_recovered=self._apply_weight_factor(log_factor, linear_factor),
             new_landmarks=new_landmarks, updated_landmarks=updated_landmarks)
-        self._updates_since_resampling.append(result)
+        self._step_recovered |= result.degenerate_weights_recovered
+        self._step_new_landmarks.update(dict.fromkeys(new_landmarks))
+        self._step_updated_landmarks.update(dict.fromkeys(updated_landmarks))
         return result
 
     def _update_round(self, slots, xy, noise, isotropic):
