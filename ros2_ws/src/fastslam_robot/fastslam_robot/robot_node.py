@@ -112,8 +112,9 @@ def _parameter_table(defaults: FastSlamConfig):
         ('max_prediction_interval_s', 0.5, _descriptor(
             'Predict on odometry alone once it is this far [s] ahead of the last observation; '
             '0 never', float_range=(0.0, 3600.0))),
-        ('visualization_every_n_steps', 1, _descriptor(
-            'Publish particles, path and markers every n-th step', integer_range=(1, 1000000))),
+        ('visualization_every_n_steps', 10, _descriptor(
+            'Publish particles, path and markers every n-th step (they cost more to send than '
+            'the filter step itself)', integer_range=(1, 1000000))),
     ]
 
 

@@ -1,0 +1,49 @@
+# Parameters of the FastSLAM node (fastslam_robot fastslam_node), with their defaults.
+# Use:  ros2 run fastslam_robot fastslam_node --ros-args -r __ns:=/robot1 \
+#           --params-file $(ros2 pkg prefix fastslam_robot)/share/fastslam_robot/config/fastslam_robot.yaml
+# All parameters are read once at start-up (read-only).
+/**:
+  ros__parameters:
+    # Robot name used in messages and frames; empty: the last part of the namespace (/robot1 -> robot1).
+    robot_id: ""
+
+    # --- the filter (FastSLAM 1.0, report Algorithm 1) ---
+    num_particles: 100                   # N, particles over the robot's pose
+    # R: covariance of the control noise (v1 [m] on d, v2 [rad] on dth), row-major 2x2, per control.
+    motion_noise: [0.01, 0.0, 0.0, 0.0003]
+    # Q: covariance [m^2] of an observation's (x, y) in the robot frame, row-major 2x2; used when an
+    # observation carries no covariance of its own.
+    observation_noise: [0.01, 0.0, 0.0, 0.01]
+    new_landmark_weight: 1.0             # p0, importance factor of a first sighting (Algorithm 1 line 10)
+    resampling: "ess"                    # every_step (the report) | ess: when ESS < ess_threshold * N
+    ess_threshold: 0.5                   # fraction of N, for resampling: ess
+    resampler: "systematic"              # systematic (low variance) | multinomial (the report)
+    log_weights: true                    # weights in log space; false: linear, as the report
+    joseph_form: true                    # Joseph-form covariance update; false: (I - K H) S, as the report
+    seed: 0                              # seed of the filter's random generator (runs are reproducible)
+
+    # --- bad input bounds: inputs beyond them are rejected, counted in status and logged ---
+    max_landmarks: 1024                  # map capacity
+    max_observation_range_m: 10.0        # farther observations are rejected
+    max_step_distance_m: 1.0             # largest |d| of one control
+    max_step_rotation_rad: 3.141592653589793  # largest |dth| of one control
+
+    # --- start ---
+    initial_pose_from_odometry: true     # start the particles at the first odometry pose
+    initial_pose: [0.0, 0.0, 0.0]        # [x m, y m, th rad] in map_frame, when the line above is false
+
+    # --- fusion with the landmark broker ---
+    fusion_enabled: true                 # send landmark estimates to the broker and apply fused ones
+    fusion_mode: "information_update"    # replace (the report: particles take the fused estimate) |
+                                         # information_update (add only the other robots' information)
+    wait_for_fusion: false               # synchronous runs: finish a step only after the broker answered
+    fusion_wait_timeout_s: 2.0           # wall time to wait for the broker before going on alone
+    estimates_topic: "/fleet/landmark_estimates"
+    fused_topic: "/fleet/fused_landmarks"
+
+    # --- frames and timing ---
+    map_frame: "map"                     # world frame of poses and landmarks
+    base_frame: ""                       # frame observations must be in; empty: <robot_id>/base_link
+    max_prediction_interval_s: 0.5       # predict on odometry alone once it is this far ahead of the
+                                         # last observation; 0: only at observations
+    visualization_every_n_steps: 10      # particles, path and markers every n-th step

@@ -1,0 +1,18 @@
+# Parameters of the world simulator (fastslam_sim world_simulator), with their defaults.
+# Use:  ros2 run fastslam_sim world_simulator --ros-args \
+#           --params-file $(ros2 pkg prefix fastslam_sim)/share/fastslam_sim/config/world_simulator.yaml
+/**:
+  ros__parameters:
+    scenario: "paper_two_robots"        # shipped scenario (share/fastslam_sim/scenarios) or a YAML path
+    seed: -1                            # run seed; -1: the scenario's
+    start_time_s: 1.0                   # simulated time [s] of the start poses
+    mode: "synchronous"                 # synchronous: step k+1 after every robot reported step k |
+                                        # free_running: at rate_hz, waiting for nobody
+    rate_hz: 0.0                        # free-running steps per second; 0: 1 / the scenario's step period
+    required_subscribers: 1             # subscribers each robot's odom and observations need before step 0
+    required_observers: 0               # subscribers ground_truth and /clock need before step 0 (a recorder)
+    ready_topic: ""                     # std_msgs/Bool (latched) that must be true before step 0; "": none
+    startup_timeout_s: 60.0             # give up when the nodes are not there after this long [s]
+    sync_timeout_s: 5.0                 # synchronous: go on without a robot silent for this long [s]
+    map_frame: "map"
+    timing_file: ""                     # if set, a JSON file with the run's stepping time at the end

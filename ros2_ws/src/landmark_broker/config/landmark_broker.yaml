@@ -1,0 +1,19 @@
+# Parameters of the landmark broker (landmark_broker landmark_broker), with their defaults.
+# Use:  ros2 run landmark_broker landmark_broker --ros-args \
+#           --params-file $(ros2 pkg prefix landmark_broker)/share/landmark_broker/config/landmark_broker.yaml
+/**:
+  ros__parameters:
+    # mean (the report: average of means and of covariances) | inverse_covariance (information
+    # weighted, with channel-filter bookkeeping so returned information is not counted twice) |
+    # covariance_intersection (consistent whatever the correlation between robots). README compares them.
+    strategy: "covariance_intersection"
+    # Estimates stamped older than this [s] are rejected; a robot silent this long is stale and
+    # left out of fusion until it reports again. Runs use simulated time (use_sim_time: true).
+    staleness_timeout_s: 5.0
+    allowed_robots: ""                  # comma-separated robot ids accepted (and waited for when synchronous); "": any
+    synchronous: false                  # fuse a step once every expected robot reported it (deterministic runs)
+    sync_wait_timeout_s: 1.0            # synchronous: wall time to wait for missing robots before fusing without them
+    publish_period_s: 0.1               # free-running: period [s] of fusing and publishing
+    estimates_topic: "/fleet/landmark_estimates"   # robots' reports in
+    fused_topic: "/fleet/fused_landmarks"          # fused map out (reliable, transient local)
+    map_frame: "map"
