@@ -8,8 +8,8 @@ with the scenario's R and Q. Output, one line per particle count::
     fastslam_core N=<particles> landmarks=24 ms_per_step=<median> speedup_vs_reference=<ratio>
 
 ``ms_per_step`` is the median wall time of ``FastSlam.step`` over the 500 steps. The slow
-twin (``fastslam_robot.core.reference``) runs the first ``reference_steps`` steps only
-(all 500 for small N); the ratio compares the medians of the two over those same steps.
+twin (``fastslam_robot.core.reference``) runs all 500 steps, except for N=10000 (the first
+10); the ratio compares the medians of the two over those same steps.
 Then the peak memory of the N=10000 run (tracemalloc, a separate pass) and how the cost
 grows with N and with the number of landmarks. The source trees are put first on
 ``sys.path``, so the working tree is measured.
@@ -34,7 +34,9 @@ from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path  # n
 from fastslam_sim.core.world import simulate  # noqa: E402
 
 PARTICLE_COUNTS = (10, 100, 1000, 10000)
-REFERENCE_STEPS = {10: 500, 100: 250, 1000: 40, 10000: 5}  # the twin needs ~0.13 ms/particle
+# Steps the slow twin runs (it needs about 0.13 ms per particle and step here).
+REFERENCE_STEPS = {10: 500, 100: 500, 1000: 500, 10000: 10}
+QUICK_REFERENCE_STEPS = {10: 500, 100: 100, 1000: 20, 10000: 3}
 SCALING_PARTICLES = 1000
 LANDMARK_COUNTS = (24, 96, 384)
 
@@ -78,12 +80,15 @@ def filter_config(scenario, num_particles, report=False, **overrides):
 
 
 def denser(scenario, count):
-    """The scenario's field with ``count = 24 k^2`` landmarks on a 4k x 6k grid."""
+    """``count = 24 k^2`` landmarks on a 4k x 6k grid spanning the scenario's landmarks.
+
+    For k = 1 this is the report's grid of four columns of six.
+    """
     k = math.isqrt(count // 24)
     assert 24 * k * k == count, count
-    field = scenario.field
-    xs = np.linspace(field.x_min + 2.0, field.x_max - 2.0, 4 * k)
-    ys = np.linspace(field.y_min + 4.0, field.y_max - 4.0, 6 * k)
+    low, high = scenario.landmark_positions.min(axis=0), scenario.landmark_positions.max(axis=0)
+    xs = np.linspace(low[0], high[0], 4 * k)
+    ys = np.linspace(low[1], high[1], 6 * k)
     positions = np.array([(x, y) for x in xs for y in ys])
     return dataclasses.replace(scenario, landmark_ids=np.arange(count) + 1,
                                landmark_positions=positions)
@@ -101,10 +106,13 @@ def resample_ms(slam, repeats=20):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--seed', type=int, default=None, help='simulation seed (default: '
-                        "the scenario's)")
+    parser.add_argument('--seed', type=int, default=None,
+                        help="simulation seed (default: the scenario's)")
     parser.add_argument('--filter-seed', type=int, default=1, help='seed of the filter RNG')
+    parser.add_argument('--quick', action='store_true',
+                        help='run the slow twin on fewer steps (rougher speedup, a minute less)')
     args = parser.parse_args()
+    reference_steps_of = QUICK_REFERENCE_STEPS if args.quick else REFERENCE_STEPS
 
     scenario = load_scenario(shipped_scenario_path('paper_two_robots'))
     seed = scenario.seed if args.seed is None else args.seed
@@ -116,7 +124,7 @@ def main():
         config = filter_config(scenario, n)
         fast_times, _ = step_times(
             FastSlam(config, np.random.default_rng(args.filter_seed), run.start_pose), run)
-        reference_steps = REFERENCE_STEPS[n]
+        reference_steps = reference_steps_of[n]
         slow_times, _ = step_times(ReferenceFastSlam(
             config, np.random.default_rng(args.filter_seed), run.start_pose), run,
             reference_steps)
@@ -137,7 +145,8 @@ def main():
           f'{slam.num_landmarks} landmarks mapped)')
 
     print(f'# {steps} steps, {run.mean_observations:.2f} observations per step on average; '
-          'reference steps per N: ' + ' '.join(f'{k}:{v}' for k, v in REFERENCE_STEPS.items()))
+          'reference steps per N: '
+          + ' '.join(f'{k}:{v}' for k, v in reference_steps_of.items()))
     for small, large in zip(PARTICLE_COUNTS, PARTICLE_COUNTS[1:]):
         exponent = math.log(medians[large] / medians[small]) / math.log(large / small)
         print(f'fastslam_core_growth_with_N N={small}->{large} '
