@@ -12,5 +12,7 @@ uint32 landmarks_mapped            # landmarks in this robot's map
 uint64 fused_estimates_applied     # landmark estimates from the broker applied since start
 uint64 degenerate_weight_recoveries  # times all weights underflowed and were reset to uniform
 uint64 broker_wait_timeouts        # steps that went on without fused estimates (broker silent)
+float64 fusion_round_trip_ms       # wall time from sending this step's estimates to applying the
+                                   # broker's answer; 0 when the step did not wait for the broker
 string[] rejected_reasons          # kind of rejected input, e.g. "observation_non_finite"
 uint64[] rejected_counts           # how many inputs of the matching kind were rejected since start

@@ -162,6 +162,8 @@ class FastSlamNode(Node):
         self.fused_applied = 0
         self.degenerate_recoveries = 0
         self.broker_wait_timeouts = 0
+        self.round_trip_ms = 0.0  # of the last step, see RobotStatus.fusion_round_trip_ms
+        self.estimates_sent_at = None
         self.path = Path(header=Header(frame_id=self.map_frame))
 
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'pose', VIEW_QOS)
@@ -238,6 +240,7 @@ class FastSlamNode(Node):
             self.applied_fused_counts[landmark_id] = count
             self.fused_applied += 1
         if self.awaiting_fused_step is not None and msg.step >= self.awaiting_fused_step:
+            self.round_trip_ms = 1e3 * (time.monotonic() - self.estimates_sent_at)
             self.finish_step()
 
     # ------------------------------------------------------------- processing
@@ -285,6 +288,7 @@ class FastSlamNode(Node):
         self.degenerate_recoveries += int(self.last_result.degenerate_weights_recovered)
         self.last_step = step
         self.publish_step(stamp, step, observations)
+        self.round_trip_ms = 0.0
         if self.should_wait_for_broker():
             self.awaiting_fused_step, self.awaiting_since = step, time.monotonic()
         else:
@@ -338,6 +342,7 @@ class FastSlamNode(Node):
             self.estimates_pub.publish(conversions.landmark_estimates_message(
                 self.slam.landmark_estimates(observed), header, self.robot_id, step,
                 (self.robot_id,)))
+            self.estimates_sent_at = time.monotonic()
         if self.steps_processed % self.visualization_every == 0:
             self.path_pub.publish(self.path)
             self.particles_pub.publish(conversions.particle_cloud_message(self.slam.poses, header))
@@ -354,7 +359,7 @@ class FastSlamNode(Node):
             resampled=bool(result.resampled), landmarks_mapped=self.slam.num_landmarks,
             fused_estimates_applied=self.fused_applied,
             degenerate_weight_recoveries=self.degenerate_recoveries,
-            broker_wait_timeouts=self.broker_wait_timeouts,
+            broker_wait_timeouts=self.broker_wait_timeouts, fusion_round_trip_ms=self.round_trip_ms,
             rejected_reasons=reasons, rejected_counts=[self.rejections[r] for r in reasons]))
 
 

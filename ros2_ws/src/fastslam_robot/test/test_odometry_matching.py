@@ -3,8 +3,8 @@ import math
 
 import numpy as np
 import pytest
-from fastslam_robot.core.odometry import (InvalidOdometryError, OdometryTrack, control_between,
-                                          wrap_angle)
+from fastslam_robot.core.models import wrap_angle
+from fastslam_robot.core.odometry import InvalidOdometryError, OdometryTrack, control_between
 
 
 def integrate(pose, control):

@@ -27,6 +27,7 @@ from pathlib import Path
 import yaml
 
 from .core.scenario import ScenarioError, load_scenario, shipped_scenario_path
+from .evaluation import EvaluationError
 from .launcher import Launcher, executable
 
 FUSION_CHOICES = ('none', 'mean', 'inverse_covariance', 'covariance_intersection')
@@ -308,7 +309,10 @@ def run(argv=None):
     if options.no_evaluate:
         return None
     from .evaluate_run import evaluate
-    return evaluate(out)
+    try:
+        return evaluate(out)
+    except EvaluationError as error:
+        raise RunError(f'evaluation of {out} failed: {error}') from error
 
 
 def main(argv=None):

@@ -12,15 +12,11 @@ import math
 import numpy as np
 
 from .errors import InvalidInputError
+from .models import wrap_angle
 
 
 class InvalidOdometryError(InvalidInputError):
     """An odometry sample that is non-finite or does not advance in time."""
-
-
-def wrap_angle(angle):
-    """Wrap an angle [rad] to [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def control_between(start, end):
