@@ -27,8 +27,7 @@ def _fresh_domain_id() -> int:
             return domain
 
 
-@pytest.fixture
-def ros_env():
+def _isolated_env():
     """Environment for node processes: a domain of their own, localhost discovery only."""
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(_fresh_domain_id())
@@ -36,6 +35,18 @@ def ros_env():
     env.pop('ROS_LOCALHOST_ONLY', None)
     env['PYTHONUNBUFFERED'] = '1'
     return env
+
+
+@pytest.fixture
+def ros_env():
+    """A test's own ROS domain (see _isolated_env)."""
+    return _isolated_env()
+
+
+@pytest.fixture(scope='module')
+def module_ros_env():
+    """A domain shared by the runs of a module-scoped fixture."""
+    return _isolated_env()
 
 
 @pytest.fixture

@@ -21,6 +21,7 @@ import rclpy
 from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, RobotStatus
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -181,7 +182,8 @@ class FastSlamNode(Node):
         self.create_subscription(Odometry, 'odom', self.on_odometry, STREAM_QOS)
         self.create_subscription(LandmarkObservationArray, 'landmark_observations',
                                  self.on_observations, STREAM_QOS)
-        self.create_timer(0.05, self.check_broker_wait)
+        # Wall-time timeouts need a steady clock: simulated time stands still while waiting.
+        self.create_timer(0.05, self.check_broker_wait, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'{self.robot_id}: {config.num_particles} particles, resampling={config.resampling}, '
             f'fusion={"on (" + config.external_estimate_mode + ")" if self.fusion_enabled else "off"}'

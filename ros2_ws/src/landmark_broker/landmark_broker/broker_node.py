@@ -15,6 +15,7 @@ import time
 import rclpy
 from fastslam_msgs.msg import BrokerStatus, LandmarkEstimateArray
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -96,7 +97,9 @@ class LandmarkBrokerNode(Node):
         self.create_subscription(LandmarkEstimateArray, value('estimates_topic'),
                                  self.on_estimates, STREAM_QOS)
         if self.synchronous:
-            self.create_timer(0.05, self.check_sync_wait)
+            # Wall-time timeouts need a steady clock: simulated time stands still while waiting.
+            self.create_timer(0.05, self.check_sync_wait,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
             self.create_timer(value('publish_period_s'), self.publish_if_changed)
         self.create_timer(1.0, self.publish_status)

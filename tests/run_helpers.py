@@ -1,0 +1,35 @@
+"""Running whole scenarios from tests (real processes over DDS) and reading their bags."""
+import subprocess
+from pathlib import Path
+
+import numpy as np
+from fastslam_sim.bag_io import read_messages
+from fastslam_sim.launcher import executable
+
+
+def run_scenario(ros_env, out, *arguments, timeout_s=600):
+    """``run_scenario ... --out out`` on the test's domain; returns the run folder."""
+    result = subprocess.run([executable('fastslam_sim', 'run_scenario'), *arguments,
+                             '--out', str(out)], env=ros_env, capture_output=True, text=True,
+                            timeout=timeout_s)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    return Path(out)
+
+
+def messages(run_dir, topic):
+    """Decoded messages of one topic, in bag order."""
+    return [message for _, _, _, message in read_messages(run_dir, [topic])]
+
+
+def pose_rows(run_dir, robot):
+    """Every estimated pose of a robot: (stamp, x, y, qz, qw, covariance...) per message."""
+    return np.array([[m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+                      m.pose.pose.position.x, m.pose.pose.position.y,
+                      m.pose.pose.orientation.z, m.pose.pose.orientation.w, *m.pose.covariance]
+                     for m in messages(run_dir, f'/{robot}/pose')])
+
+
+def map_rows(run_dir, robot):
+    """Every landmark of every map a robot published: (step, id, x, y, covariance..., count)."""
+    return np.array([[m.step, e.landmark_id, e.x, e.y, *e.covariance, e.observation_count]
+                     for m in messages(run_dir, f'/{robot}/landmarks') for e in m.landmarks])
