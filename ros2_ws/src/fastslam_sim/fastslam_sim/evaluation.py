@@ -12,8 +12,12 @@ Matching
 * Robots are the names ``R`` of the ``/R/ground_truth`` topics (geometry_msgs/PoseStamped).
 * The step of a stamp comes from ``/R/landmark_observations`` and ``/R/landmarks`` (both
   carry ``step`` and that step's stamp). An estimated pose (``/R/pose``) is evaluated at a
-  step when a true pose (``/R/ground_truth``) has exactly its header stamp; of several
-  estimates with one stamp (a prediction, then the update) the last one logged counts.
+  step against the true pose (``/R/ground_truth``) with exactly its header stamp (simulated
+  runs); when there is none (real data: ground truth has its own clock), against the true
+  pose interpolated linearly between the two samples around the stamp, heading along the
+  shorter way, if both exist and are at most ``MAX_TRUTH_GAP_S`` apart; else the step is
+  not evaluated. Of several estimates with one stamp (a prediction, then the update) the
+  last one logged counts.
 * Landmark errors come from the whole map each robot publishes after every step
   (``/R/landmarks``) against the true map (``/landmarks/ground_truth``); a landmark not
   yet in a robot's map has a NaN error at that step.
@@ -71,6 +75,8 @@ from fastslam_sim import bag_io
 POSE_NEES_BOUND_95 = 7.814727903251178  # chi-square 95 % quantile, 3 dof
 LANDMARK_NEES_BOUND_95 = 5.991464547107979  # chi-square 95 % quantile, 2 dof: -2 ln 0.05
 POSE_COVARIANCE_INDICES = [0, 1, 5]  # x, y, yaw rows/columns of the 6x6 pose covariance
+# Largest gap [s] between two ground-truth samples to interpolate a true pose between them.
+MAX_TRUTH_GAP_S = 0.5
 RUN_METADATA_KEYS = ('scenario', 'seed', 'particles', 'fusion', 'fusion_mode', 'mode',
                      'replay_of', 'steps', 'wall_s', 'stepping_s')
 TRUE_MAP_TOPIC = '/landmarks/ground_truth'
@@ -330,10 +336,54 @@ class RunSeries:
         return min(second_sightings) if second_sightings else None
 
 
+def true_poses_at(stamps_ns, truth, max_gap_s=MAX_TRUTH_GAP_S):
+    """True poses at stamps: exact where a sample has the stamp, else interpolated.
+
+    Parameters
+    ----------
+    stamps_ns : sequence of int
+        Stamps [ns].
+    truth : sequence of (int, (x, y, yaw))
+        Ground-truth samples (stamp [ns], pose), any order; of samples sharing a stamp the
+        last one counts.
+    max_gap_s : float
+        Interpolate only between samples at most this far apart [s].
+
+    Returns
+    -------
+    dict of int to tuple
+        Stamp to ``(x, y, yaw)`` for each stamp with a true pose: that of a sample with the
+        stamp, or the linear interpolation between the samples just before and just after
+        it (yaw along the shorter way, wrapped); stamps outside the samples or in a longer
+        gap are left out.
+    """
+    exact = dict(truth)
+    result = {stamp: exact[stamp] for stamp in stamps_ns if stamp in exact}
+    others = np.array(sorted(set(stamps_ns) - result.keys()), dtype=np.int64)
+    if others.size == 0 or len(exact) < 2:
+        return result
+    sample_stamps = np.array(sorted(exact), dtype=np.int64)
+    poses = np.array([exact[stamp] for stamp in sample_stamps.tolist()], dtype=np.float64)
+    after = np.searchsorted(sample_stamps, others)
+    usable = (after > 0) & (after < sample_stamps.size)
+    before, after, others = after[usable] - 1, after[usable], others[usable]
+    span = (sample_stamps[after] - sample_stamps[before]).astype(np.float64)
+    usable = span <= max_gap_s * 1e9
+    before, after, others, span = before[usable], after[usable], others[usable], span[usable]
+    fraction = (others - sample_stamps[before]) / span
+    start, end = poses[before], poses[after]
+    xy = start[:, :2] + fraction[:, None] * (end[:, :2] - start[:, :2])
+    yaw = wrap_angle(start[:, 2] + fraction * wrap_angle(end[:, 2] - start[:, 2]))
+    for stamp, (x, y), heading in zip(others.tolist(), xy.tolist(), yaw.tolist()):
+        result[stamp] = (x, y, heading)
+    return result
+
+
 def _robot_series(landmark_ids, landmark_positions, truth, estimates, maps, first_seen,
                   step_of_stamp):
     """Assemble one robot's :class:`RobotSeries` from what :func:`read_run` collected."""
-    true_by_stamp = dict(truth)
+    true_by_stamp = true_poses_at([stamp for stamp in estimates if stamp in step_of_stamp],
+                                  truth)
     matched = sorted((step_of_stamp[stamp], stamp) for stamp in estimates
                      if stamp in true_by_stamp and stamp in step_of_stamp)
     steps = np.array([step for step, _ in matched], dtype=np.int64)
