@@ -26,6 +26,7 @@ from pathlib import Path
 
 import yaml
 
+from .bag_io import BagError, topic_counts
 from .core.scenario import ScenarioError, load_scenario, shipped_scenario_path
 from .evaluation import EvaluationError
 from .launcher import Launcher, executable
@@ -127,11 +128,15 @@ class RunPlan:
         previous = {}
         if options.replay:
             bag = Path(options.replay)
-            if not (bag / 'metadata.yaml').is_file():
-                raise RunError(f'{bag}: not a bag folder (no metadata.yaml)')
+            try:
+                topics = topic_counts(bag)  # opens the bag: a damaged one fails before any node
+            except BagError as error:
+                raise RunError(str(error)) from error
             run_file = bag / 'run.yaml'
             previous = yaml.safe_load(run_file.read_text()) if run_file.is_file() else {}
-            self.input_robots = previous.get('robots') or self.robots_in_bag(bag)
+            self.input_robots = previous.get('robots') or sorted(
+                topic.split('/')[1] for topic in topics
+                if topic.count('/') == 2 and topic.endswith('/landmark_observations'))
             self.scenario_name = previous.get('scenario', bag.name)
             self.seed = options.seed if options.seed is not None else previous.get('seed', 0)
             self.steps = previous.get('steps')
@@ -154,13 +159,6 @@ class RunPlan:
         self.fusion_mode = options.fusion_mode or previous.get('fusion_mode',
                                                                'information_update')
         self.previous_robot_parameters = previous.get('robot_parameters', {})
-
-    @staticmethod
-    def robots_in_bag(bag):
-        metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())
-        topics = [t['topic_metadata']['name'] for t in
-                  metadata['rosbag2_bagfile_information']['topics_with_message_count']]
-        return sorted(name.split('/')[1] for name in topics if name.endswith('/landmark_observations'))
 
     def select_robots(self, selection):
         if not selection:
@@ -260,7 +258,9 @@ def execute(plan, out):
         if out.exists():
             logs = Path(shutil.move(str(logs), out / 'logs'))
     if feeder_code != 0:
-        raise RunError(f'the {feeder[1]} failed (exit {feeder_code}): see {logs}/feeder.log')
+        last_line = (logs / 'feeder.log').read_text(errors='replace').strip().splitlines()[-1:]
+        raise RunError(f'the {feeder[1]} failed (exit {feeder_code}): '
+                       f'{"".join(last_line)} (see {logs}/feeder.log)')
     if recorder_code != 0:
         raise RunError(f'the recorder failed (exit {recorder_code}): see {logs}/recorder.log')
     timing = json.loads((work / 'timing.json').read_text())
