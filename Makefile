@@ -2,21 +2,36 @@
 # on a fresh machine `make demo` or `make test` is the only command needed.
 SHELL := /bin/bash
 ENV := source ./setup_env.bash &&
+BIN := ros2_ws/install/fastslam_sim/lib/fastslam_sim
 ARGS ?=
 
-.PHONY: setup demo test bench run clean
+.PHONY: setup demo run experiment mrclam test bench clean
 
 setup:
 	@bash tools/setup.sh
 
+# The report's two-robot experiment, recorded into bags/demo, evaluated.
 demo: setup
-	@$(ENV) python tools/smoke_check.py
+	@$(ENV) $(BIN)/run_scenario --scenario paper_two_robots --out bags/demo --overwrite $(ARGS)
+
+# Any run: make run ARGS="--scenario four_robots --fusion mean --out bags/four"
+run: setup
+	@$(ENV) $(BIN)/run_scenario $(ARGS)
+
+# The sweep of particle counts, fusion strategies and seeds: make experiment ARGS="--seeds 1,2"
+experiment: setup
+	@$(ENV) $(BIN)/run_experiment --out bags/experiment $(ARGS)
+
+# Import an MRCLAM dataset folder: make mrclam DATA=path/MRCLAM_Dataset7 OUT=bags/mrclam7
+mrclam: setup
+	@test -n "$(DATA)" -a -n "$(OUT)" || { echo 'usage: make mrclam DATA=<dataset folder> OUT=<bag folder>'; exit 2; }
+	@$(ENV) $(BIN)/import_mrclam $(DATA) $(OUT) $(ARGS)
 
 test: setup
-	@$(ENV) python -m pytest
+	@$(ENV) python -m pytest $(ARGS)
 
 bench: setup
-	@$(ENV) python tools/bench_fastslam_core.py
+	@$(ENV) python tools/bench_fastslam_core.py $(ARGS)
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

@@ -315,6 +315,26 @@ def run(argv=None):
         raise RunError(f'evaluation of {out} failed: {error}') from error
 
 
+def _metric(value, width, digits=3):
+    return f'{"-" if value is None else format(value, f".{digits}f"):>{width}}'
+
+
+def summary_lines(summary):
+    """A few readable lines of a run's summary (summary.json has everything)."""
+    lines = [f'{summary["scenario"]}: seed {summary["seed"]}, {summary["particles"]} particles, '
+             f'fusion {summary["fusion"]}, {summary["steps"]} steps at '
+             f'{_metric(summary["steps_per_stepping_s"], 0, 0)} steps/s, first common landmark '
+             f'at step {summary["first_common_landmark_step"]}',
+             f'{"robot":<10}{"pose RMSE [m]":>15}{"final [m]":>11}{"landmark RMSE [m]":>19}'
+             f'{"shared [m]":>12}{"seen":>6}']
+    for name, robot in summary['robots'].items():
+        lines.append(f'{name:<10}{_metric(robot["pose_rmse_m"], 15)}'
+                     f'{_metric(robot["final_pose_error_m"], 11)}'
+                     f'{_metric(robot["landmark_rmse_m"], 19)}'
+                     f'{_metric(robot["shared_landmark_rmse_m"], 12)}{robot["landmarks_seen"]:>6}')
+    return lines
+
+
 def main(argv=None):
     try:
         summary = run(sys.argv[1:] if argv is None else argv)
@@ -325,7 +345,8 @@ def main(argv=None):
         print('run_scenario: interrupted', file=sys.stderr)
         return 130
     if summary is not None:
-        print(json.dumps(summary, indent=2))
+        print('\n'.join(summary_lines(summary)))
+        print(f'run_scenario: bag, summary.json and figures/ in {summary["bag"]}')
     return 0
 
 
