@@ -114,6 +114,10 @@ def parse_args(argv):
                         help='extra FastSLAM node parameters (a flat mapping) for every robot')
     parser.add_argument('--out', required=True, help='output folder (the bag folder)')
     parser.add_argument('--overwrite', action='store_true', help='replace an existing --out')
+    parser.add_argument('--sync-timeout-s', type=float, default=30.0,
+                        help='synchronous mode: wall time before giving up on a silent node: the '
+                             'broker waits a third of it for robots, a robot two thirds for the '
+                             'broker, the simulator all of it for a robot (default %(default)s)')
     parser.add_argument('--timeout-s', type=float, default=900.0,
                         help='give up when the run takes longer (default %(default)s)')
     parser.add_argument('--no-evaluate', action='store_true', help='skip the evaluation')
@@ -187,12 +191,14 @@ class RunPlan:
             'fusion_enabled': self.fusion != 'none',
             'fusion_mode': self.fusion_mode,
             'wait_for_fusion': self.fusion != 'none' and self.options.mode == 'synchronous',
+            'fusion_wait_timeout_s': self.options.sync_timeout_s * 2 / 3,
         })
         return parameters
 
     def broker_parameters(self):
         return {'use_sim_time': True, 'strategy': self.fusion,
                 'synchronous': self.options.mode == 'synchronous',
+                'sync_wait_timeout_s': self.options.sync_timeout_s / 3,
                 'allowed_robots': ','.join(self.robots)}
 
 
@@ -235,6 +241,7 @@ def execute(plan, out):
         feeder_parameters = {
             'use_sim_time': False, 'mode': options.mode, 'rate_hz': options.rate_hz,
             'required_subscribers': 2, 'required_observers': 1, 'ready_topic': READY_TOPIC,
+            'sync_timeout_s': options.sync_timeout_s,
             'timing_file': str(work / 'timing.json')}
         if plan.scenario is not None:
             feeder_parameters.update(scenario=str(plan.scenario_path), seed=plan.seed)
