@@ -249,8 +249,8 @@ class BagRecorder(Node):
         try:
             return self.resolve_topic_name(topic)
         except RuntimeError as err:  # rclpy's RCLError
-            reason = str(err).split(', at ')[0]
-            raise RecorderConfigError(f'invalid topic name {topic!r}: {reason}') from None
+            raise RecorderConfigError(
+                f'invalid topic name {topic!r}: {_rcl_reason(err)}') from None
 
     def _read_config(self) -> RecorderConfig:
         try:
@@ -312,6 +312,11 @@ class BagRecorder(Node):
                                'publishers')
 
 
+def _rcl_reason(err: RuntimeError) -> str:
+    """An rcl error message without the C source locations it ends with."""
+    return str(err).split(', at ')[0]
+
+
 class _StopSignals:
     """Counts SIGINT and SIGTERM: the first stops recording, a second one draining."""
 
@@ -328,7 +333,11 @@ def main(args=None) -> int:
     """Record until SIGINT or SIGTERM; return the exit status (0, or 1 on a startup error)."""
     # Signals are handled here, not by rclpy, which would shut the context down before
     # the messages already received are taken.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as err:  # rclpy's RCLError, e.g. an unreadable --params-file
+        print(f'{NODE_NAME}: error: {_rcl_reason(err)}', file=sys.stderr)
+        return 1
     stop = _StopSignals()
     try:
         recorder = BagRecorder()
@@ -336,8 +345,9 @@ def main(args=None) -> int:
         rclpy.logging.get_logger(NODE_NAME).error(str(err))
         rclpy.try_shutdown()
         return 1
-    # EventsExecutor takes several times more messages per second than the
-    # SingleThreadedExecutor (tools/bench_recorder.py); only spin_once(timeout) is used.
+    # The EventsExecutor took 3 to 6 times the messages per second of the
+    # SingleThreadedExecutor on raw subscriptions here. Only spin_once with a timeout is
+    # used (its spin_until_future_complete can hang), and only one-argument callbacks.
     executor = EventsExecutor()
     executor.add_node(recorder)
     try:

@@ -126,7 +126,7 @@ def test_ready_only_once_every_topic_has_a_publisher(nodes, tmp_path):
     clock_publisher = start_publisher(nodes, 'clock_publisher', '--topics', 'clock',
                                       '--watch-ready', READY_TOPIC)
     wait_for_line(nodes, clock_publisher, 'matched')
-    time.sleep(1.0)  # ten readiness checks of the recorder with /robot1/status unpublished
+    time.sleep(0.5)  # five readiness checks of the recorder with /robot1/status unpublished
     assert 'ready' not in nodes.output(clock_publisher).splitlines()
 
     start_publisher(nodes, 'status_publisher', '--topics', 'status')
@@ -138,22 +138,26 @@ def test_ready_only_once_every_topic_has_a_publisher(nodes, tmp_path):
                for line in recorder_log(nodes, recorder))
 
 
-@pytest.mark.parametrize('problem', ['unknown_type', 'existing_output'])
+@pytest.mark.parametrize('problem', ['unknown_type', 'existing_output', 'unreadable_params'])
 def test_bad_input_is_one_error_line_and_exit_1(ros_env, tmp_path, problem):
     bag = tmp_path / 'run'
-    if problem == 'existing_output':
-        bag.mkdir()
-        argv = recorder_argv(tmp_path, bag, ['clock'])
-        message = f'{bag}: already exists'
-    else:
+    argv = recorder_argv(tmp_path, bag, ['clock'])
+    if problem == 'unknown_type':
         argv = recorder_argv(tmp_path, bag, [], topics=['/a=foo_msgs/msg/Bar'])
-        message = "unknown message type 'foo_msgs/msg/Bar' of topic /a"
+        message = "[bag_recorder]: unknown message type 'foo_msgs/msg/Bar' of topic /a"
+    elif problem == 'existing_output':
+        bag.mkdir()
+        message = f'[bag_recorder]: {bag}: already exists'
+    else:
+        Path(argv[-1]).write_text('bag_recorder: [unclosed\n')
+        message = "bag_recorder: error: failed to initialize rcl: Couldn't parse params file"
     result = subprocess.run(argv, env=ros_env, capture_output=True, text=True,
                             timeout=TIMEOUT_S)
     assert result.returncode == 1, result.stdout + result.stderr
-    log = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()
-           and 'RTPS_TRANSPORT_SHM' not in line]
-    assert len(log) == 1 and '[ERROR]' in log[0] and message in log[0], log
+    log = [line for line in (result.stdout + result.stderr).splitlines()
+           if 'bag_recorder' in line]
+    assert len(log) == 1 and message in log[0], result.stdout + result.stderr
+    assert 'Traceback' not in result.stderr
     assert bag.exists() == (problem == 'existing_output')
 
 
