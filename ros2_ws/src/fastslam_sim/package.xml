@@ -15,6 +15,8 @@
   <exec_depend>fastslam_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- rosbags, mcap and mcap-ros2-support (bags) come from PyPI: requirements/project.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -64,8 +64,8 @@ class ReplaySteps:
         self.robots = list(robots) if robots else sorted(found)
         missing = sorted(set(self.robots) - found)
         if missing:
-            raise BagError(f'{bag}: no inputs of {", ".join(missing)} '
-                           f'(robots in the bag: {", ".join(sorted(found)) or "none"})')
+            raise BagError(bag, f'no inputs of {", ".join(missing)} '
+                                f'(robots in the bag: {", ".join(sorted(found)) or "none"})')
         inputs.sort(key=lambda entry: entry[:2])
         self.steps = []
         # A step ends when every robot has published its observations of that step.
