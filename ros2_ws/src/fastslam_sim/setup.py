@@ -31,6 +31,7 @@ setup(
             'run_experiment = fastslam_sim.run_experiment:main',
             'evaluate_run = fastslam_sim.evaluate_run:main',
             'experiment_report = fastslam_sim.experiment_report:main',
+            'import_mrclam = fastslam_sim.import_mrclam:main',
         ],
     },
 )

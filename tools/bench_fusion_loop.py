@@ -1,0 +1,60 @@
+#!/usr/bin/env python3
+"""Speed of the distributed synchronous loop: simulator, robots and broker as processes.
+
+    python tools/bench_fusion_loop.py [--scenarios paper_two_robots,four_robots,eight_robots]
+                                      [--particles 100] [--fusion covariance_intersection]
+
+For each scenario, one recorded run through run_scenario; prints one line per scenario:
+
+    fusion_loop scenario=S robots=R particles=N steps_per_s=X round_trip_ms_median=M
+                round_trip_ms_p99=P load_average=L
+
+steps_per_s counts the stepping only (first step to the robots' last report, without the
+start-up discovery); the round trip is each robot's own measurement, per step, from
+publishing its estimates to applying the broker's answer (RobotStatus.fusion_round_trip_ms).
+load_average is the machine's 1-minute load when the run ended (other work slows it).
+"""
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+from fastslam_sim.bag_io import read_messages
+from fastslam_sim.launcher import executable
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--scenarios', default='paper_two_robots,four_robots,eight_robots')
+    parser.add_argument('--particles', type=int, default=100)
+    parser.add_argument('--fusion', default='covariance_intersection')
+    args = parser.parse_args()
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
+    with tempfile.TemporaryDirectory() as work:
+        for scenario in args.scenarios.split(','):
+            out = Path(work, scenario)
+            subprocess.run([executable('fastslam_sim', 'run_scenario'), '--scenario', scenario,
+                            '--particles', str(args.particles), '--fusion', args.fusion,
+                            '--out', str(out), '--no-evaluate'], env=env, check=True,
+                           stdout=subprocess.DEVNULL)
+            record = yaml.safe_load((out / 'run.yaml').read_text())
+            topics = [f'/{robot}/status' for robot in record['robots']]
+            round_trips = np.array([m.fusion_round_trip_ms for _, _, _, m
+                                    in read_messages(out, topics) if m.fusion_round_trip_ms > 0])
+            print(f'fusion_loop scenario={scenario} robots={len(record["robots"])} '
+                  f'particles={args.particles} '
+                  f'steps_per_s={record["steps"] / record["stepping_s"]:.1f} '
+                  f'round_trip_ms_median={np.median(round_trips):.2f} '
+                  f'round_trip_ms_p99={np.percentile(round_trips, 99):.2f} '
+                  f'load_average={os.getloadavg()[0]:.1f}', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
