@@ -2,6 +2,10 @@
 
 Each node runs in its own session, hence its own process group, and is stopped by
 signalling the whole group: ``ros2 run`` and wrapper scripts do not forward signals.
+A command prefix per process name runs a node elsewhere or otherwise, e.g.
+``ip netns exec robot1`` (another network namespace) or ``taskset -c 1``: the prefix
+must exec the command (as ``ip netns exec``, ``nice``, ``taskset`` and ``env`` do), so
+that signalling the group reaches the node.
 """
 import os
 import signal
@@ -32,19 +36,29 @@ class Launcher:
         Where ``<name>.log`` gets each process's stdout and stderr.
     env : dict, optional
         Environment of the processes; default the current one.
+    prefixes : dict, optional
+        Command prefix (a list of arguments) per process name, put before its ``argv``;
+        the key ``'*'`` applies to every process without one of its own.
     """
 
-    def __init__(self, log_dir, env=None):
+    def __init__(self, log_dir, env=None, prefixes=None):
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ if env is None else env)
+        self.prefixes = {name: [str(a) for a in prefix]
+                         for name, prefix in (prefixes or {}).items()}
         self.processes = {}
 
+    def command(self, name, argv):
+        """The command line that :meth:`start` runs for process ``name``."""
+        prefix = self.prefixes.get(name, self.prefixes.get('*', []))
+        return [*prefix, *(str(a) for a in argv)]
+
     def start(self, name, argv, extra_env=None):
-        """Start ``argv`` as process ``name`` in a new process group."""
+        """Start ``argv`` (after the process's prefix) as process ``name`` in a new group."""
         env = dict(self.env, **(extra_env or {}))
         with open(self.log_path(name), 'wb') as log:
-            process = subprocess.Popen([str(a) for a in argv], env=env, stdout=log,
+            process = subprocess.Popen(self.command(name, argv), env=env, stdout=log,
                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                        start_new_session=True)
         self.processes[name] = process

@@ -3,6 +3,7 @@
     run_scenario --scenario paper_two_robots --seed 7 --particles 100 \\
                  --fusion covariance_intersection --out bags/demo
     run_scenario --replay bags/demo --particles 1000 --out bags/demo_1000
+    run_scenario --netns robot1=host1 --netns robot2=host2 --netns '*=world' --out bags/netns
 
 Starts the recorder, the landmark broker (unless --fusion none), one FastSLAM node per
 robot and the world simulator (or, with --replay, the bag player) as separate processes
@@ -14,9 +15,15 @@ writes into the output folder:
   scenario.yaml                  copy of the scenario file (simulated runs)
   logs/<node>.log                each process's output
   summary.json, figures/*.png    the evaluation (see evaluate_run)
+
+--node-prefix (or its short form --netns) runs chosen nodes under a command prefix: in
+another network namespace, as on several hosts (docs/multi_host.md), or pinned to a core.
+The nodes are named recorder, landmark_broker, feeder (the simulator or bag player) and
+each robot's name; '*' stands for every node without a prefix of its own.
 """
 import argparse
 import json
+import shlex
 import shutil
 import signal
 import sys
@@ -36,6 +43,7 @@ FUSION_MODES = ('information_update', 'replace')
 READY_TOPIC = '/recorder/ready'
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
 FUSED_TOPIC = '/fleet/fused_landmarks'
+NETNS_DIR = Path('/run/netns')  # where `ip netns add NAME` puts a named network namespace
 
 # Topics of a run: (name, type, latched). '{r}' is each robot's name.
 ROBOT_TOPICS = [
@@ -121,6 +129,15 @@ def parse_args(argv):
     parser.add_argument('--timeout-s', type=float, default=900.0,
                         help='give up when the run takes longer (default %(default)s)')
     parser.add_argument('--no-evaluate', action='store_true', help='skip the evaluation')
+    parser.add_argument('--node-prefix', action='append', default=[], metavar='NODE=COMMAND',
+                        help='run NODE as COMMAND followed by its usual command line, e.g. '
+                             '"robot1=taskset -c 1"; NODE: recorder, landmark_broker, feeder, a '
+                             'robot\'s name, or * for every node without a prefix of its own; '
+                             'COMMAND must exec its arguments (repeatable)')
+    parser.add_argument('--netns', action='append', default=[], metavar='NODE=NAMESPACE',
+                        help='run NODE in the network namespace NAMESPACE (made with ip netns '
+                             'add; needs root): short for --node-prefix '
+                             '"NODE=ip netns exec NAMESPACE" (repeatable)')
     return parser.parse_args(argv)
 
 
@@ -163,6 +180,41 @@ class RunPlan:
         self.fusion_mode = options.fusion_mode or previous.get('fusion_mode',
                                                                'information_update')
         self.previous_robot_parameters = previous.get('robot_parameters', {})
+        self.node_prefixes = self.parse_node_prefixes(options.node_prefix, options.netns)
+
+    def node_names(self):
+        """The names of the run's processes, as --node-prefix and the logs call them."""
+        return ['recorder', *(['landmark_broker'] if self.fusion != 'none' else []),
+                *self.robots, 'feeder']
+
+    def parse_node_prefixes(self, node_prefixes, netns):
+        """{node: [command...]} from NODE=COMMAND and NODE=NAMESPACE options."""
+        given = [(text, '--node-prefix', None) for text in node_prefixes]
+        given += [(text, '--netns', 'ip netns exec') for text in netns]
+        names = self.node_names()
+        prefixes = {}
+        for text, option, command in given:
+            node, equals, value = text.partition('=')
+            node, value = node.strip(), value.strip()
+            if not equals or not node or not value:
+                expected = 'NODE=NAMESPACE' if command else 'NODE=COMMAND'
+                raise RunError(f'{option} {text!r}: expected {expected}')
+            if node != '*' and node not in names:
+                raise RunError(f'{option} {text!r}: no node {node!r} in this run '
+                               f'(nodes: {", ".join(names)}, or *)')
+            if node in prefixes:
+                raise RunError(f'{option} {text!r}: {node} already has a prefix')
+            if command:
+                if not (NETNS_DIR / value).exists():
+                    raise RunError(f'{option} {text!r}: no network namespace {value!r} '
+                                   f'(ip netns add {value})')
+                prefixes[node] = [*command.split(), value]
+            else:
+                try:
+                    prefixes[node] = shlex.split(value)
+                except ValueError as error:
+                    raise RunError(f'{option} {text!r}: {error}') from error
+        return prefixes
 
     def select_robots(self, selection):
         if not selection:
@@ -216,7 +268,7 @@ def execute(plan, out):
     """Start every process, wait for the feeder to finish, stop the rest; returns run info."""
     options = plan.options
     work = Path(tempfile.mkdtemp(prefix='run_', dir=out.parent))
-    launcher = Launcher(work / 'logs')
+    launcher = Launcher(work / 'logs', prefixes=plan.node_prefixes)
     topics = run_topics(plan.robots, plan.fusion)
     recorder_parameters = {
         'use_sim_time': True, 'output': str(out.resolve()), 'ready_topic': READY_TOPIC,
@@ -307,7 +359,8 @@ def run(argv=None):
         'replay_of': str(Path(options.replay).resolve()) if options.replay else None,
         'robot_parameters': info['robot_parameters'],
         'broker_parameters': info['broker_parameters'],
-        'feeder_parameters': info['feeder_parameters']}
+        'feeder_parameters': info['feeder_parameters'],
+        'node_prefixes': {node: shlex.join(prefix) for node, prefix in plan.node_prefixes.items()}}
     (out / 'run.yaml').write_text(yaml.safe_dump(record, sort_keys=False))
     if plan.scenario is not None:
         shutil.copyfile(plan.scenario_path, out / 'scenario.yaml')
