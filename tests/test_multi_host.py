@@ -1,0 +1,290 @@
+"""Several hosts on one machine: paper_two_robots with each robot in a network namespace of
+its own and the simulator, broker and recorder in a third, joined by veths on a bridge.
+
+The runs must give exactly the estimates of the same run on one host (synchronous runs are
+deterministic), with DDS discovering across the namespaces by multicast or through a Fast
+DDS discovery server. Shared memory is switched off (tests/fastdds_udp_only.xml), and the
+byte counters of each robot's veth prove that its messages crossed the link. Needs root
+and iproute2's ``ip``; skipped otherwise. docs/multi_host.md explains the set-up.
+"""
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fastslam_sim.bag_io import read_raw_messages
+from fastslam_sim import run_scenario as runner
+from fastslam_sim.launcher import Launcher, executable
+from run_helpers import map_rows, pose_rows, run_scenario
+
+REPO = Path(__file__).resolve().parent.parent
+UDP_ONLY_PROFILE = Path(__file__).with_name('fastdds_udp_only.xml')
+DISCOVERY_SERVER = REPO / 'tools' / 'discovery_server.sh'
+SCENARIO = ('--scenario', 'paper_two_robots', '--fusion', 'covariance_intersection',
+            '--seed', '3', '--no-evaluate')
+ROBOTS = ('robot1', 'robot2')
+HOSTS = ('world', *ROBOTS)  # world: simulator, broker and recorder
+SUBNET = '10.87.0'  # used only inside the test's own namespaces
+DISCOVERY_PORT = 11811
+ROBOT_OUTPUTS = ('pose', 'path', 'particles', 'landmarks', 'landmark_markers', 'status')
+ROBOT_INPUTS = ('odom', 'landmark_observations')  # and /clock, /fleet/fused_landmarks
+
+
+def ip(*arguments):
+    result = subprocess.run(['ip', *arguments], capture_output=True, text=True, timeout=30)
+    if result.returncode != 0:
+        raise RuntimeError(f'ip {" ".join(arguments)}: {result.stderr.strip()}')
+    return result.stdout
+
+
+class Network:
+    """Three hosts on one Ethernet segment, each a network namespace with ``eth0`` at
+    SUBNET.<n>, its veth's other end on a bridge in a fourth namespace (the switch)."""
+
+    def __init__(self, tag):
+        self.switch = f'{tag}-switch'
+        self.namespaces = {host: f'{tag}-{host}' for host in HOSTS}
+        self.addresses = {host: f'{SUBNET}.{n}' for n, host in enumerate(HOSTS, 1)}
+
+    def create(self):
+        ip('netns', 'add', self.switch)
+        ip('-n', self.switch, 'link', 'add', 'br0', 'type', 'bridge', 'mcast_snooping', '0')
+        ip('-n', self.switch, 'link', 'set', 'br0', 'up')
+        for n, host in enumerate(HOSTS, 1):
+            namespace, port = self.namespaces[host], f'port{n}'
+            ip('netns', 'add', namespace)
+            ip('-n', namespace, 'link', 'set', 'lo', 'up')
+            ip('-n', self.switch, 'link', 'add', port, 'type', 'veth',
+               'peer', 'name', 'eth0', 'netns', namespace)
+            ip('-n', self.switch, 'link', 'set', port, 'master', 'br0', 'up')
+            ip('-n', namespace, 'addr', 'add', f'{self.addresses[host]}/24', 'dev', 'eth0')
+            ip('-n', namespace, 'link', 'set', 'eth0', 'up')
+
+    def block_multicast(self):
+        """The switch forwards no multicast (ARP broadcasts still pass): only unicast
+        discovery, such as a discovery server's, can work."""
+        for n in range(1, len(HOSTS) + 1):
+            ip('-n', self.switch, 'link', 'set', f'port{n}', 'type', 'bridge_slave',
+               'mcast_flood', 'off')
+
+    def prefix(self, host):
+        return ['ip', 'netns', 'exec', self.namespaces[host]]
+
+    def byte_counts(self, host):
+        """(sent, received) bytes of a host's eth0 so far."""
+        stats = json.loads(ip('-j', '-s', '-n', self.namespaces[host], 'link', 'show',
+                              'dev', 'eth0'))[0]['stats64']
+        return stats['tx']['bytes'], stats['rx']['bytes']
+
+    def pids(self, host):
+        return [int(pid) for pid in ip('netns', 'pids', self.namespaces[host]).split()]
+
+    def destroy(self):
+        """Ends what still runs in the namespaces (only this test's processes), deletes them."""
+        for namespace in [*self.namespaces.values(), self.switch]:
+            if not Path('/run/netns', namespace).exists():
+                continue
+            for pid in ip('netns', 'pids', namespace).split():
+                try:
+                    os.kill(int(pid), 9)
+                except ProcessLookupError:
+                    pass
+            ip('netns', 'del', namespace)  # takes the veths and the bridge with it
+
+
+def netns_unavailable():
+    """Why namespaces cannot be made here, or None."""
+    if os.geteuid() != 0:
+        return 'needs root to create network namespaces (ip netns add)'
+    if shutil.which('ip') is None:
+        return "needs iproute2's ip (apt-get install iproute2)"
+    probe = f'fsmh-probe-{uuid.uuid4().hex[:8]}'
+    try:
+        ip('netns', 'add', probe)
+        ip('-n', probe, 'link', 'add', 'v0', 'type', 'veth', 'peer', 'name', 'v1')
+        ip('-n', probe, 'link', 'add', 'b0', 'type', 'bridge')
+    except RuntimeError as error:
+        return f'cannot create network namespaces, veths or bridges here: {error}'
+    finally:
+        subprocess.run(['ip', 'netns', 'del', probe], capture_output=True)
+    return None
+
+
+@pytest.fixture(scope='module')
+def netns_support():
+    reason = netns_unavailable()
+    if reason:
+        pytest.skip(reason)
+
+
+@pytest.fixture
+def network(netns_support):
+    net = Network(f'fsmh{uuid.uuid4().hex[:8]}')
+    try:
+        net.create()
+        yield net
+    finally:
+        net.destroy()
+
+
+class Background:
+    """run_scenario started now, waited for when its result is needed (the first
+    multi-host run goes on meanwhile: the two cores are otherwise half idle)."""
+
+    def __init__(self, env, out, *arguments):
+        self.out = out
+        self.process = subprocess.Popen(
+            [executable('fastslam_sim', 'run_scenario'), *arguments, '--out', str(out)],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+    def folder(self, timeout_s=600):
+        if self.process.returncode is None:
+            self.output, _ = self.process.communicate(timeout=timeout_s)
+        assert self.process.returncode == 0, self.output[-3000:]
+        return self.out
+
+    def stop(self):
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)  # the runner stops its nodes
+            self.process.communicate(timeout=60)
+
+
+@pytest.fixture(scope='module')
+def one_host(netns_support, tmp_path_factory, module_ros_env):
+    """The reference: the same run with every node on this host (loopback)."""
+    run = Background(module_ros_env, tmp_path_factory.mktemp('one_host') / 'run', *SCENARIO)
+    yield run
+    run.stop()
+
+
+class ProcessWatch:
+    """Samples, while a run goes on, which node processes live in which host's namespace."""
+    NODES = ('fastslam_node', 'landmark_broker', 'world_simulator', 'bag_recorder')
+
+    def __init__(self, net):
+        self.net, self.seen = net, {host: set() for host in HOSTS}
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self.watch, daemon=True)
+
+    def watch(self):
+        while not self.done.wait(0.3):
+            for host in HOSTS:
+                for pid in self.net.pids(host):
+                    self.seen[host].update(self.label(pid))
+
+    def label(self, pid):
+        try:
+            argv = Path(f'/proc/{pid}/cmdline').read_bytes().decode().split('\0')
+        except OSError:
+            return []
+        names = [Path(a).name for a in argv if Path(a).name in self.NODES]
+        return [f'{name} {" ".join(a for a in argv if a.startswith("__ns:="))}'.strip()
+                for name in names[:1]]
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc_info):
+        self.done.set()
+        self.thread.join()
+
+
+def payload_bytes(run, topics):
+    return sum(len(data) for _, _, data, _ in read_raw_messages(run, topics))
+
+
+def start_discovery_server(net, env, log_dir):
+    """fast-discovery-server in the world namespace; returns its launcher once it listens."""
+    server = Launcher(log_dir, env, prefixes={'*': net.prefix('world')})
+    process = server.start('discovery_server', [DISCOVERY_SERVER, '-i', '0', '-l',
+                                                net.addresses['world'], '-p', DISCOVERY_PORT])
+    deadline = time.monotonic() + 20
+    while 'Server is running' not in server.output(process):
+        assert process.poll() is None and time.monotonic() < deadline, server.output(process)
+        time.sleep(0.05)
+    return server
+
+
+@pytest.mark.parametrize('discovery', ['multicast', 'discovery_server'])
+def test_robots_on_their_own_hosts_give_the_one_host_estimates(network, one_host, ros_env,
+                                                               tmp_path, discovery):
+    env = dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET',
+               FASTRTPS_DEFAULT_PROFILES_FILE=str(UDP_ONLY_PROFILE))
+    for variable in ('ROS_DISCOVERY_SERVER', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY'):
+        env.pop(variable, None)
+    server = None
+    if discovery == 'discovery_server':
+        network.block_multicast()
+        env['ROS_DISCOVERY_SERVER'] = f'{network.addresses["world"]}:{DISCOVERY_PORT}'
+        server = start_discovery_server(network, env, tmp_path / 'server')
+    before = {robot: network.byte_counts(robot) for robot in ROBOTS}
+    try:
+        with ProcessWatch(network) as processes:
+            placement = [f'--netns={host}={network.namespaces[host]}' for host in ROBOTS]
+            placement.append(f'--netns=*={network.namespaces["world"]}')
+            run = run_scenario(env, tmp_path / 'run', *SCENARIO, *placement)
+        if server:
+            assert server.processes['discovery_server'].poll() is None, 'the server died'
+    finally:
+        if server:
+            server.stop_all()
+
+    assert processes.seen == {
+        'world': {'bag_recorder', 'landmark_broker', 'world_simulator'},
+        'robot1': {'fastslam_node __ns:=/robot1'}, 'robot2': {'fastslam_node __ns:=/robot2'}}
+    reference = one_host.folder()
+    for robot in ROBOTS:
+        np.testing.assert_array_equal(pose_rows(run, robot), pose_rows(reference, robot))
+        np.testing.assert_array_equal(map_rows(run, robot), map_rows(reference, robot))
+        assert len(pose_rows(run, robot)) == 500
+        # The recorder, in the world namespace, has every message the robot published and
+        # the robot every input: their bytes must have crossed the robot's veth.
+        sent, received = (after - first for after, first in
+                          zip(network.byte_counts(robot), before[robot]))
+        assert sent >= payload_bytes(run, [f'/{robot}/{t}' for t in ROBOT_OUTPUTS])
+        assert received >= payload_bytes(run, [f'/{robot}/{t}' for t in ROBOT_INPUTS]
+                                         + ['/clock', '/fleet/fused_landmarks'])
+
+
+# ---------------------------------------------------------------- the options, no root needed
+def plan_of(*arguments):
+    return runner.RunPlan(runner.parse_args(['--out', 'unused', *arguments]))
+
+
+def test_node_prefixes_and_netns_become_the_launch_commands(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, 'NETNS_DIR', tmp_path)
+    (tmp_path / 'host1').touch()  # as `ip netns add host1` leaves it
+    plan = plan_of('--netns', 'robot1=host1', '--node-prefix', "*=taskset -c '1'")
+    assert plan.node_prefixes == {'robot1': ['ip', 'netns', 'exec', 'host1'],
+                                  '*': ['taskset', '-c', '1']}
+    launcher = Launcher(tmp_path / 'logs', prefixes=plan.node_prefixes)
+    assert launcher.command('robot1', ['node', 1]) == ['ip', 'netns', 'exec', 'host1', 'node', '1']
+    assert launcher.command('feeder', ['sim']) == ['taskset', '-c', '1', 'sim']
+    assert Launcher(tmp_path / 'logs').command('feeder', ['sim']) == ['sim']
+    assert plan_of().node_prefixes == {}
+
+
+@pytest.mark.parametrize('arguments, message', [
+    (('--netns', 'robot1'), "--netns 'robot1': expected NODE=NAMESPACE"),
+    (('--node-prefix', 'robot1='), "--node-prefix 'robot1=': expected NODE=COMMAND"),
+    (('--node-prefix', 'robot9=nice'), "no node 'robot9' in this run (nodes: recorder, "
+                                       'landmark_broker, robot1, robot2, feeder, or *)'),
+    (('--fusion', 'none', '--node-prefix', 'landmark_broker=nice'), "no node 'landmark_broker'"),
+    (('--node-prefix', 'feeder=nice', '--netns', 'feeder=host1'), 'feeder already has a prefix'),
+    (('--netns', 'feeder=nowhere'), "no network namespace 'nowhere' (ip netns add nowhere)"),
+    (('--node-prefix', "feeder=nice '-n"), 'No closing quotation'),
+])
+def test_bad_node_prefixes_are_clear_errors(tmp_path, monkeypatch, arguments, message):
+    monkeypatch.setattr(runner, 'NETNS_DIR', tmp_path)
+    (tmp_path / 'host1').touch()
+    with pytest.raises(runner.RunError, match=re.escape(message)):
+        plan_of(*arguments)
