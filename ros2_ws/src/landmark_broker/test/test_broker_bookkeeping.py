@@ -109,6 +109,10 @@ def test_the_allow_list_rejects_other_robots():
     ([0.0, 0.0], [[1.0, 0.0], [0.0, 1e-14]], 5, 1, 'covariance_not_positive_definite'),
     ([0.0, 0.0], [[0.0, 0.0], [0.0, 0.0]], 5, 1, 'covariance_not_positive_definite'),
     ([0.0, 0.0], [[1e-310, 0.0], [0.0, 1e-310]], 5, 1, 'covariance_not_positive_definite'),
+    ([-2e9, 0.0], GOOD_COVARIANCE, 5, 1, 'estimate_out_of_range'),
+    ([0.0, 1.7e308], GOOD_COVARIANCE, 5, 1, 'estimate_out_of_range'),
+    ([0.0, 0.0], [[1e13, 0.0], [0.0, 1e13]], 5, 1, 'covariance_out_of_range'),
+    ([0.0, 0.0], [[1e-13, 0.0], [0.0, 1e-13]], 5, 1, 'covariance_out_of_range'),
     ([0.0, 0.0], GOOD_COVARIANCE, -1, 1, 'landmark_id_negative'),
     ([0.0, 0.0], GOOD_COVARIANCE, 1001, 1, 'landmark_id_out_of_range'),
     ([0.0, 0.0], GOOD_COVARIANCE, 5, 0, 'observation_count_invalid'),
@@ -192,6 +196,24 @@ def test_garbage_never_raises():
         for fused in broker.fuse(float(step)).values():
             assert np.all(np.isfinite(fused.mean)) and np.all(np.isfinite(fused.covariance))
             assert np.linalg.eigvalsh(fused.covariance).min() > 0.0
+
+
+@pytest.mark.parametrize('strategy', FUSION_STRATEGIES)
+def test_extreme_accepted_estimates_fuse_to_finite_ones(strategy):
+    """Means and variances at the accepted bounds, in any mix, never overflow fusion."""
+    rng = np.random.default_rng(1)
+    coordinates = [0.0, 3.0, -1e9, 1e9, 1.7e308]
+    variances = [1e-13, 1e-12, 1e-6, 1.0, 1e6, 1e12, 1e300]
+    for _ in range(300):
+        broker = make_broker(strategy)
+        for step in range(3):
+            for robot in range(int(rng.integers(2, 5))):
+                xx, yy = rng.choice(variances, 2)
+                xy = rng.choice([0.0, 0.5, -0.999999]) * np.sqrt(xx * yy)
+                broker.receive(f'r{robot}', step, 0.0, 0.0, [1],
+                               [rng.choice(coordinates, 2)], [[[xx, xy], [xy, yy]]], [1])
+            for fused in broker.fuse(0.0).values():
+                assert np.all(np.isfinite(fused.mean)) and np.all(np.isfinite(fused.covariance))
 
 
 def test_malformed_arrays_are_programming_errors():

@@ -29,9 +29,9 @@ whole message (counted once per message)
 one estimate (counted once per estimate; the message's other estimates are kept)
 -----------------------------------------------------------------------------------
 ``landmark_id_duplicate``  the id occurs more than once in the message (all copies)
-others                     those of :mod:`.validation` (non-finite values, covariance
-                           not symmetric or not positive definite, id negative or
-                           above ``max_landmark_id``, observation count < 1)
+others                     those of :mod:`.validation` (non-finite or huge values,
+                           covariance not symmetric or not positive definite, id
+                           negative or above ``max_landmark_id``, observation count < 1)
 ========================== ========================================================
 
 A rejected message changes nothing, not even the robot's liveness. An accepted message

@@ -10,10 +10,13 @@ reason                               raised when
 ``landmark_id_negative``             the landmark id is below zero
 ``landmark_id_out_of_range``         the id exceeds ``BrokerConfig.max_landmark_id``
 ``estimate_non_finite``              the mean or the covariance holds NaN or infinity
+``estimate_out_of_range``            a mean coordinate exceeds ``MAX_ABS_COORDINATE_M``
 ``covariance_not_symmetric``         ``|P01 - P10| > rtol * (|P00| + |P11|)``
 ``covariance_not_positive_definite`` an eigenvalue is <= 0, the condition number
                                      exceeds ``max_condition_number``, or the inverse
                                      overflows
+``covariance_out_of_range``          an eigenvalue is outside ``[MIN_VARIANCE_M2,
+                                     MAX_VARIANCE_M2]``
 ``observation_count_invalid``        the count is not a finite integer >= 1
 ==================================== ================================================
 
@@ -28,6 +31,12 @@ SYMMETRY_RTOL = 1e-9
 # Default largest accepted ratio of a covariance's eigenvalues; beyond it the inverse
 # (information) form loses all precision.
 MAX_CONDITION_NUMBER = 1e12
+# Largest accepted |coordinate| of a mean [m], and range of a covariance's eigenvalues
+# [m^2]: within them information forms (Y = P^-1, y = Y mu) and their sums over robots
+# cannot overflow, so every fused estimate is finite.
+MAX_ABS_COORDINATE_M = 1e9
+MIN_VARIANCE_M2 = 1e-12
+MAX_VARIANCE_M2 = 1e12
 
 
 class InvalidEstimateError(ValueError):
@@ -130,9 +139,17 @@ def validate_estimate(landmark_id, mean, covariance, observation_count, max_land
             'landmark_id_out_of_range', f'landmark id {landmark_id} > {max_landmark_id}')
     if not np.all(np.isfinite(mean)):
         raise InvalidEstimateError('estimate_non_finite', f'mean {mean} is not finite')
+    if np.abs(mean).max() > MAX_ABS_COORDINATE_M:
+        raise InvalidEstimateError('estimate_out_of_range',
+                                   f'mean {mean} beyond {MAX_ABS_COORDINATE_M} m')
     problem = covariance_problem(covariance, symmetry_rtol, max_condition_number)
     if problem is not None:
         raise InvalidEstimateError(problem, f'covariance {covariance.tolist()}')
+    eigenvalues = np.linalg.eigvalsh(covariance)
+    if eigenvalues[0] < MIN_VARIANCE_M2 or eigenvalues[1] > MAX_VARIANCE_M2:
+        raise InvalidEstimateError(
+            'covariance_out_of_range', f'eigenvalues {eigenvalues} outside '
+            f'[{MIN_VARIANCE_M2}, {MAX_VARIANCE_M2}] m^2')
     count = float(observation_count)
     if not (math.isfinite(count) and count >= 1.0 and count == math.floor(count)):
         raise InvalidEstimateError(
