@@ -10,6 +10,7 @@ and iproute2's ``ip``; skipped otherwise. docs/multi_host.md explains the set-up
 import json
 import os
 import re
+import shlex
 import shutil
 import signal
 import subprocess
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from fastslam_sim.bag_io import read_raw_messages
 from fastslam_sim import run_scenario as runner
 from fastslam_sim.launcher import Launcher, executable
@@ -214,30 +216,17 @@ def start_discovery_server(net, env, log_dir):
     return server
 
 
-@pytest.mark.parametrize('discovery', ['multicast', 'discovery_server'])
-def test_robots_on_their_own_hosts_give_the_one_host_estimates(network, one_host, ros_env,
-                                                               tmp_path, discovery):
+def multi_host_env(ros_env):
+    """Discovery beyond loopback (SUBNET), UDPv4 only: nothing can bypass the veths."""
     env = dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET',
                FASTRTPS_DEFAULT_PROFILES_FILE=str(UDP_ONLY_PROFILE))
     for variable in ('ROS_DISCOVERY_SERVER', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY'):
         env.pop(variable, None)
-    server = None
-    if discovery == 'discovery_server':
-        network.block_multicast()
-        env['ROS_DISCOVERY_SERVER'] = f'{network.addresses["world"]}:{DISCOVERY_PORT}'
-        server = start_discovery_server(network, env, tmp_path / 'server')
-    before = {robot: network.byte_counts(robot) for robot in ROBOTS}
-    try:
-        with ProcessWatch(network) as processes:
-            placement = [f'--netns={host}={network.namespaces[host]}' for host in ROBOTS]
-            placement.append(f'--netns=*={network.namespaces["world"]}')
-            run = run_scenario(env, tmp_path / 'run', *SCENARIO, *placement)
-        if server:
-            assert server.processes['discovery_server'].poll() is None, 'the server died'
-    finally:
-        if server:
-            server.stop_all()
+    return env
 
+
+def check_multi_host_run(run, network, before, processes, one_host):
+    """Nodes where they belong, messages over the veths, estimates as on one host."""
     assert processes.seen == {
         'world': {'bag_recorder', 'landmark_broker', 'world_simulator'},
         'robot1': {'fastslam_node __ns:=/robot1'}, 'robot2': {'fastslam_node __ns:=/robot2'}}
@@ -253,6 +242,60 @@ def test_robots_on_their_own_hosts_give_the_one_host_estimates(network, one_host
         assert sent >= payload_bytes(run, [f'/{robot}/{t}' for t in ROBOT_OUTPUTS])
         assert received >= payload_bytes(run, [f'/{robot}/{t}' for t in ROBOT_INPUTS]
                                          + ['/clock', '/fleet/fused_landmarks'])
+
+
+def test_runner_puts_each_robot_in_its_namespace_discovering_by_multicast(
+        network, one_host, ros_env, tmp_path):
+    env = multi_host_env(ros_env)
+    placement = [f'--netns={robot}={network.namespaces[robot]}' for robot in ROBOTS]
+    placement.append(f'--netns=*={network.namespaces["world"]}')
+    before = {robot: network.byte_counts(robot) for robot in ROBOTS}
+    with ProcessWatch(network) as processes:
+        run = run_scenario(env, tmp_path / 'run', *SCENARIO, *placement)
+    check_multi_host_run(run, network, before, processes, one_host)
+
+
+def test_robots_started_on_their_hosts_find_the_world_through_a_discovery_server(
+        network, one_host, ros_env, tmp_path):
+    """As docs/multi_host.md does it on real machines: the runner on the world host with
+    --external robots, each robot started on its host with the command the runner printed;
+    multicast is blocked, so only the discovery server can introduce them."""
+    network.block_multicast()
+    env = multi_host_env(ros_env)
+    env['ROS_DISCOVERY_SERVER'] = f'{network.addresses["world"]}:{DISCOVERY_PORT}'
+    server = start_discovery_server(network, env, tmp_path / 'server')
+    robots = Launcher(tmp_path / 'robots', env,
+                      prefixes={robot: network.prefix(robot) for robot in ROBOTS})
+    before = {robot: network.byte_counts(robot) for robot in ROBOTS}
+    world = None
+    try:
+        with ProcessWatch(network) as processes:
+            world = subprocess.Popen(
+                [*network.prefix('world'), executable('fastslam_sim', 'run_scenario'), *SCENARIO,
+                 *[f'--external={robot}' for robot in ROBOTS], '--out', str(tmp_path / 'run')],
+                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            printed, robot = [], None
+            for line in world.stdout:  # each robot's command comes on the line after its name
+                printed.append(line)
+                if robot:
+                    robots.start(robot, shlex.split(line))
+                robot = next((r for r in ROBOTS if line.startswith(f'run_scenario: start {r} ')),
+                             None)
+                if len(robots.processes) == len(ROBOTS):
+                    break
+            rest, _ = world.communicate(timeout=600)
+            output = ''.join(printed) + rest
+            assert world.returncode == 0, output[-3000:]
+        assert 'stop robot1, robot2 on their machines' in output
+        assert server.processes['discovery_server'].poll() is None, 'the server died'
+        assert all(p.poll() is None for p in robots.processes.values()), 'a robot stopped'
+    finally:
+        if world and world.poll() is None:  # the test failed while the run went on
+            world.send_signal(signal.SIGINT)
+            world.communicate(timeout=60)
+        robots.stop_all()
+        server.stop_all()
+    check_multi_host_run(tmp_path / 'run', network, before, processes, one_host)
 
 
 # ---------------------------------------------------------------- the options, no root needed
@@ -282,9 +325,26 @@ def test_node_prefixes_and_netns_become_the_launch_commands(tmp_path, monkeypatc
     (('--node-prefix', 'feeder=nice', '--netns', 'feeder=host1'), 'feeder already has a prefix'),
     (('--netns', 'feeder=nowhere'), "no network namespace 'nowhere' (ip netns add nowhere)"),
     (('--node-prefix', "feeder=nice '-n"), 'No closing quotation'),
+    (('--external', 'recorder'), '--external recorder: only a robot or the broker can run '
+                                 'elsewhere (in this run: robot1, robot2, landmark_broker)'),
+    (('--fusion', 'none', '--external', 'landmark_broker'), 'in this run: robot1, robot2)'),
+    (('--external', 'robot1', '--netns', 'robot1=host1'), 'also has a --node-prefix or --netns'),
 ])
 def test_bad_node_prefixes_are_clear_errors(tmp_path, monkeypatch, arguments, message):
     monkeypatch.setattr(runner, 'NETNS_DIR', tmp_path)
     (tmp_path / 'host1').touch()
     with pytest.raises(runner.RunError, match=re.escape(message)):
         plan_of(*arguments)
+
+
+def test_external_nodes_get_their_parameters_on_the_printed_command_line():
+    plan = plan_of('--external', 'robot2', '--external', 'robot2', '--external', 'landmark_broker')
+    assert plan.external == ['robot2', 'landmark_broker']
+    parameters = {**plan.robot_parameters(1, 'robot2'), 'names': 'robot1,robot2', 'empty': '',
+                  'digits': '7', 'third': 1 / 3, 'tiny': 1e-05}
+    arguments = runner.parameter_arguments(parameters)
+    assert arguments[::2] == ['-p'] * len(parameters)
+    # ROS reads each value as YAML: it must come back as it was, type included.
+    given = dict(argument.split(':=', 1) for argument in arguments[1::2])
+    assert {name: yaml.safe_load(text) for name, text in given.items()} == parameters
+    assert given['motion_noise'] == '[0.0001, 0.0, 0.0, 1.0e-05]'

@@ -4,6 +4,7 @@
                  --fusion covariance_intersection --out bags/demo
     run_scenario --replay bags/demo --particles 1000 --out bags/demo_1000
     run_scenario --netns robot1=host1 --netns robot2=host2 --netns '*=world' --out bags/netns
+    run_scenario --external robot1 --external robot2 --startup-timeout-s 300 --out bags/fleet
 
 Starts the recorder, the landmark broker (unless --fusion none), one FastSLAM node per
 robot and the world simulator (or, with --replay, the bag player) as separate processes
@@ -19,7 +20,9 @@ writes into the output folder:
 --node-prefix (or its short form --netns) runs chosen nodes under a command prefix: in
 another network namespace, as on several hosts (docs/multi_host.md), or pinned to a core.
 The nodes are named recorder, landmark_broker, feeder (the simulator or bag player) and
-each robot's name; '*' stands for every node without a prefix of its own.
+each robot's name; '*' stands for every node without a prefix of its own. --external
+leaves a robot (or the broker) to be started on another machine: the runner prints the
+command line that starts it with its parameters, and the run waits for it.
 """
 import argparse
 import json
@@ -129,6 +132,13 @@ def parse_args(argv):
     parser.add_argument('--timeout-s', type=float, default=900.0,
                         help='give up when the run takes longer (default %(default)s)')
     parser.add_argument('--no-evaluate', action='store_true', help='skip the evaluation')
+    parser.add_argument('--startup-timeout-s', type=float, default=60.0,
+                        help='wall time the simulator (or player) waits for every node before '
+                             'the first step (default %(default)s)')
+    parser.add_argument('--external', action='append', default=[], metavar='NODE',
+                        help='do not start NODE (a robot\'s name or landmark_broker): print the '
+                             'command that starts it, to run on another machine on the same '
+                             'ROS_DOMAIN_ID, and wait for it (repeatable)')
     parser.add_argument('--node-prefix', action='append', default=[], metavar='NODE=COMMAND',
                         help='run NODE as COMMAND followed by its usual command line, e.g. '
                              '"robot1=taskset -c 1"; NODE: recorder, landmark_broker, feeder, a '
@@ -181,6 +191,7 @@ class RunPlan:
                                                                'information_update')
         self.previous_robot_parameters = previous.get('robot_parameters', {})
         self.node_prefixes = self.parse_node_prefixes(options.node_prefix, options.netns)
+        self.external = self.parse_external(options.external)
 
     def node_names(self):
         """The names of the run's processes, as --node-prefix and the logs call them."""
@@ -215,6 +226,20 @@ class RunPlan:
                 except ValueError as error:
                     raise RunError(f'{option} {text!r}: {error}') from error
         return prefixes
+
+    def parse_external(self, nodes):
+        """The nodes that --external leaves to another machine, validated."""
+        startable = [*self.robots, *(['landmark_broker'] if self.fusion != 'none' else [])]
+        external = []
+        for node in nodes:
+            if node not in startable:
+                raise RunError(f'--external {node}: only a robot or the broker can run elsewhere '
+                               f'(in this run: {", ".join(startable)})')
+            if node in self.node_prefixes:
+                raise RunError(f'--external {node}: it also has a --node-prefix or --netns')
+            if node not in external:
+                external.append(node)
+        return external
 
     def select_robots(self, selection):
         if not selection:
@@ -254,6 +279,17 @@ class RunPlan:
                 'allowed_robots': ','.join(self.robots)}
 
 
+def parameter_arguments(parameters):
+    """``-p name:=value`` arguments giving a node ``parameters`` on its command line."""
+    arguments = []
+    for name, value in parameters.items():
+        text = yaml.safe_dump(value, default_flow_style=True, width=float('inf')).strip()
+        if text.endswith('\n...'):  # a scalar's document end marker
+            text = text[:-4].strip()
+        arguments += ['-p', f'{name}:={text}']
+    return arguments
+
+
 def prepare_output(out, overwrite):
     out = Path(out)
     if out.exists():
@@ -275,25 +311,32 @@ def execute(plan, out):
         'topics': [f'{name}={kind}' for name, kind, _ in topics],
         'latched_topics': [name for name, _, latched in topics if latched]}
     started = time.monotonic()
+
+    def start_node(name, argv, parameters, file_name):
+        if name in plan.external:
+            print(f'run_scenario: start {name} on its machine (same ROS_DOMAIN_ID), within '
+                  f'{options.startup_timeout_s:g} s:\n  '
+                  f'{shlex.join([*argv, *parameter_arguments(parameters)])}', flush=True)
+        else:
+            launcher.start(name, [*argv, '--params-file',
+                                  write_parameters(work / file_name, parameters)])
+
     try:
-        launcher.start('recorder', [
-            executable('fastslam_sim', 'bag_recorder'), '--ros-args', '--params-file',
-            write_parameters(work / 'recorder.yaml', recorder_parameters)])
+        start_node('recorder', [executable('fastslam_sim', 'bag_recorder'), '--ros-args'],
+                   recorder_parameters, 'recorder.yaml')
         if plan.fusion != 'none':
-            launcher.start('landmark_broker', [
-                executable('landmark_broker', 'landmark_broker'), '--ros-args', '--params-file',
-                write_parameters(work / 'broker.yaml', plan.broker_parameters())])
+            start_node('landmark_broker', [executable('landmark_broker', 'landmark_broker'),
+                                           '--ros-args'], plan.broker_parameters(), 'broker.yaml')
         robot_parameters = {}
         for index, robot in enumerate(plan.robots):
             robot_parameters[robot] = plan.robot_parameters(index, robot)
-            launcher.start(robot, [
-                executable('fastslam_robot', 'fastslam_node'), '--ros-args',
-                '-r', f'__ns:=/{robot}', '--params-file',
-                write_parameters(work / f'{robot}.yaml', robot_parameters[robot])])
+            start_node(robot, [executable('fastslam_robot', 'fastslam_node'), '--ros-args',
+                               '-r', f'__ns:=/{robot}'], robot_parameters[robot], f'{robot}.yaml')
         feeder_parameters = {
             'use_sim_time': False, 'mode': options.mode, 'rate_hz': options.rate_hz,
             'required_subscribers': 2, 'required_observers': 1, 'ready_topic': READY_TOPIC,
             'sync_timeout_s': options.sync_timeout_s,
+            'startup_timeout_s': options.startup_timeout_s,
             'timing_file': str(work / 'timing.json')}
         if plan.scenario is not None:
             feeder_parameters.update(scenario=str(plan.scenario_path), seed=plan.seed)
@@ -311,6 +354,9 @@ def execute(plan, out):
             if name not in ('feeder', 'recorder'):
                 launcher.stop(name)
         recorder_code = launcher.stop('recorder', timeout_s=60.0)
+        if plan.external:
+            print(f'run_scenario: the run is over: stop {", ".join(plan.external)} on '
+                  f'{"its machine" if len(plan.external) == 1 else "their machines"}', flush=True)
     finally:
         launcher.stop_all()
         logs = work / 'logs'
@@ -360,7 +406,8 @@ def run(argv=None):
         'robot_parameters': info['robot_parameters'],
         'broker_parameters': info['broker_parameters'],
         'feeder_parameters': info['feeder_parameters'],
-        'node_prefixes': {node: shlex.join(prefix) for node, prefix in plan.node_prefixes.items()}}
+        'node_prefixes': {node: shlex.join(prefix) for node, prefix in plan.node_prefixes.items()},
+        'external': plan.external}
     (out / 'run.yaml').write_text(yaml.safe_dump(record, sort_keys=False))
     if plan.scenario is not None:
         shutil.copyfile(plan.scenario_path, out / 'scenario.yaml')
