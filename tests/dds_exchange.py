@@ -1,7 +1,8 @@
 """Publish, or receive, one sample of every fastslam_msgs type over DDS (a test helper).
 
     python dds_exchange.py publish      spins, publishing each sample once (latched)
-    python dds_exchange.py subscribe    prints 'TYPE equal' (or 'TYPE differs: ...') per type, exits when all came
+    python dds_exchange.py subscribe    prints 'received TYPE equal' (or 'received TYPE differs: ...')
+                                        per type, exits when all came
 """
 import sys
 
@@ -36,7 +37,7 @@ def subscribe(node):
         if name not in received:
             # Compare values: CDR padding bytes are not initialised, so bytes may differ.
             received[name] = 'equal' if message == sample(type(message)) else f'differs: {message}'
-            print(name, received[name], flush=True)
+            print('received', name, received[name], flush=True)
 
     subscriptions = [node.create_subscription(t, topic_of(t), on_message, LATCHED) for t in types]
     while len(received) < len(types):

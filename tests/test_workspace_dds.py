@@ -14,6 +14,8 @@ def test_every_message_type_crosses_process_boundary(nodes, ros_env):
                               capture_output=True, timeout=60)
     assert received.returncode == 0, received.stderr
     assert publisher.poll() is None, nodes.output('publisher')
-    lines = dict(line.split(' ', 1) for line in received.stdout.splitlines())
+    # Only the helper's own lines: Fast DDS may log to stdout too.
+    lines = dict(line.split(' ', 2)[1:] for line in received.stdout.splitlines()
+                 if line.startswith('received '))
     expected = {t.__name__: 'equal' for t in fastslam_message_types()}
     assert lines == expected
