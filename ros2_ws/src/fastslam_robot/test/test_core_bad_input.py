@@ -61,6 +61,10 @@ BAD_STEPS = {
                                  InvalidObservationError),
     'landmark_id_negative': (GOOD_CONTROL, observations(ids=[1, -4], xy=[[1, 0], [2, 0]]),
                              InvalidObservationError),
+    'landmark_id_out_of_range': (GOOD_CONTROL, observations(ids=[1, 2**40], xy=[[1, 0]] * 2),
+                                 InvalidObservationError),
+    'covariance_out_of_range': (GOOD_CONTROL, observations(covariances=[[[1e13, 0], [0, 1]]]),
+                                InvalidObservationError),
     'covariance_not_symmetric': (GOOD_CONTROL, observations(covariances=[NOT_SYMMETRIC]),
                                  InvalidObservationError),
     'covariance_not_positive_definite': (
@@ -145,7 +149,10 @@ BAD_ESTIMATES = {
     'landmark_id_negative': (-1, (1.0, 1.0), np.eye(2)),
     'landmark_id_not_integer': (2.0, (1.0, 1.0), np.eye(2)),
     'landmark_id_bool': (True, (1.0, 1.0), np.eye(2)),
+    'landmark_id_out_of_range': (65536, (1.0, 1.0), np.eye(2)),
     'estimate_non_finite': (2, (np.nan, 1.0), np.eye(2)),
+    'estimate_out_of_range': (2, (1.0, -2e9), np.eye(2)),
+    'covariance_out_of_range': (2, (1.0, 1.0), [[1.0, 0.0], [0.0, 1e300]]),
     'estimate_shape_invalid': (2, (1.0, 1.0, 0.0), np.eye(2)),
     'covariance_not_symmetric': (2, (1.0, 1.0), NOT_SYMMETRIC),
     'covariance_not_positive_definite': (2, (1.0, 1.0), NOT_POSITIVE_DEFINITE),
@@ -164,6 +171,62 @@ def test_bad_external_estimate_raises_its_reason_and_changes_nothing(slam, case,
         slam.apply_external_estimate(landmark_id, mean, cov, mode=mode)
     assert error.value.reason == case.replace('_bool', '_not_integer')
     assert_unchanged(slam, before)
+
+
+@pytest.mark.parametrize('case', [c for c in BAD_STEPS if not c.startswith('control')])
+def test_check_observations_raises_as_update_would_and_changes_nothing(slam, case):
+    _, obs, _ = BAD_STEPS[case]
+    before = snapshot(slam)
+    with pytest.raises(InvalidObservationError) as error:
+        slam.check_observations(obs)
+    assert error.value.reason == case
+    assert_unchanged(slam, before)
+    slam.check_observations(observations())
+
+
+@pytest.mark.parametrize('case', [c for c in BAD_ESTIMATES if c != 'map_full'])
+def test_check_external_estimate_raises_as_apply_would_and_changes_nothing(slam, case):
+    landmark_id, mean, cov = BAD_ESTIMATES[case]
+    before = snapshot(slam)
+    with pytest.raises(InvalidEstimateError) as error:
+        slam.check_external_estimate(landmark_id, mean, cov)
+    assert error.value.reason == case.replace('_bool', '_not_integer')
+    assert_unchanged(slam, before)
+    slam.check_external_estimate(*BAD_ESTIMATES['map_full'])  # capacity is not checked
+
+
+@pytest.mark.parametrize('mode', ['replace', 'information_update'])
+def test_random_garbage_never_makes_an_estimate_non_finite(mode):
+    rng = np.random.default_rng(0)
+    values = [0.0, 1.0, -2.0, 1e-12, 1e-6, 1e9, 1e12, 1e150, 1e300, 1.7e308, np.nan, np.inf]
+    for trial in range(40):
+        slam = FastSlam(FastSlamConfig(num_particles=20, external_estimate_mode=mode,
+                                       max_landmarks=16), np.random.default_rng(trial))
+        for _ in range(40):
+            try:
+                kind = rng.integers(3)
+                if kind == 0:
+                    slam.predict(rng.choice(values, 2) * rng.choice([1.0, 1e-3]))
+                elif kind == 1:
+                    count = int(rng.integers(4))
+                    covariances = rng.choice(values, (count, 2, 2))
+                    covariances[:, 1, 0] = covariances[:, 0, 1]
+                    slam.update(Observations(
+                        ids=rng.integers(-1, 20, count),
+                        xy=rng.choice(values, (count, 2)) * rng.choice([1.0, 1e-6]),
+                        covariances=covariances if rng.random() < 0.5 else None))
+                    slam.resample_if_needed()
+                else:
+                    covariance = np.diag(rng.choice(values, 2))
+                    slam.apply_external_estimate(int(rng.integers(-1, 20)),
+                                                 rng.choice(values, 2), covariance)
+            except InvalidInputError:
+                pass
+            mean, covariance = slam.pose_estimate()
+            estimates = slam.landmark_estimates()
+            for array in (mean, covariance, slam.weights, estimates.means,
+                          estimates.covariances):
+                assert np.isfinite(array).all()
 
 
 def test_unknown_mode_is_a_programming_error(slam):

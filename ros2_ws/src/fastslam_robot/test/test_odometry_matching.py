@@ -57,11 +57,25 @@ def test_time_not_yet_covered_is_refused():
     (-1.0, (1.0, 0.0, 0.0), 'odometry_stamp_not_increasing'),
     (2.0, (float('nan'), 0.0, 0.0), 'odometry_non_finite'),
     (float('inf'), (0.0, 0.0, 0.0), 'odometry_non_finite'),
+    (1.0, (1.1, 0.0, 0.0), 'odometry_jump'),
+    (1.0, (0.0, 5.0, 0.0), 'odometry_jump'),  # sideways: its control would be (0, 0)
+    (1.0, (0.1, 0.0, -0.6), 'odometry_jump'),
+    (1.0, (1e300, 0.0, 0.0), 'odometry_jump'),
 ])
 def test_bad_samples_are_rejected_and_leave_the_track_unchanged(stamp, pose, reason):
-    track = OdometryTrack()
+    track = OdometryTrack(max_step_distance_m=1.0, max_step_rotation_rad=0.5)
     track.add(0.0, (0.0, 0.0, 0.0))
     with pytest.raises(InvalidOdometryError) as raised:
         track.add(stamp, pose)
     assert raised.value.reason == reason
     assert track.latest_stamp == 0.0
+
+
+def test_a_rejected_jump_does_not_corrupt_the_next_control():
+    track = OdometryTrack(max_step_distance_m=1.0, max_step_rotation_rad=0.5)
+    track.add(0.0, (0.0, 0.0, 0.0))
+    with pytest.raises(InvalidOdometryError):
+        track.add(1.0, (40.0, -3.0, 0.0))
+    track.add(2.0, (0.2, 0.0, 0.1))
+    track.add(3.0, (1.1, 0.0, 0.5))  # 0.9 m and 0.4 rad from the previous sample: in bounds
+    np.testing.assert_allclose(track.controls_until(3.0), [[0.2, 0.1], [0.9 * math.cos(0.1), 0.4]])

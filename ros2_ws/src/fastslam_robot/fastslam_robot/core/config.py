@@ -60,6 +60,9 @@ class FastSlamConfig:
     max_landmarks : int
         Upper bound on the map size; a new landmark beyond it is rejected (``map_full``).
         Memory: 49 bytes per particle per landmark slot (twice that while resampling).
+    max_landmark_id : int
+        Largest accepted landmark id (``landmark_id_out_of_range``); default 65535, the
+        landmark broker's bound.
     max_observation_range_m : float
         Observations farther than this [m] are rejected (``observation_out_of_range``).
         Default 10.0, 2.5 times the report's 4 m sensor range.
@@ -80,6 +83,7 @@ class FastSlamConfig:
     joseph_form: bool = True
     external_estimate_mode: str = 'information_update'
     max_landmarks: int = 1024
+    max_landmark_id: int = 65535
     max_observation_range_m: float = 10.0
     max_step_distance_m: float = 1.0
     max_step_rotation_rad: float = math.pi
@@ -120,6 +124,7 @@ class FastSlamConfig:
         """
         _require_int(self, 'num_particles', 1)
         _require_int(self, 'max_landmarks', 1)
+        _require_int(self, 'max_landmark_id', 0)
         for name, positive_definite in (('motion_noise', False), ('observation_noise', True)):
             matrix = np.asarray(getattr(self, name), dtype=float)
             if matrix.shape != (2, 2):

@@ -15,10 +15,13 @@ reason                              raised when
 ``observation_out_of_range``        an observation is farther than the configured range
 ``landmark_id_not_integer``         landmark ids are not of an integer dtype
 ``landmark_id_negative``            a landmark id is below zero
+``landmark_id_out_of_range``        a landmark id exceeds ``max_landmark_id``
 ``estimate_shape_invalid``          an external mean is not ``(2,)`` or its covariance
                                     is not ``(2, 2)``
 ``estimate_non_finite``             an external mean is NaN or infinite
+``estimate_out_of_range``           an external mean coordinate exceeds ``1e9`` m
 ``covariance_non_finite``           a covariance (observation or external) has NaN/inf
+``covariance_out_of_range``         a variance exceeds ``1e12`` m^2
 ``covariance_not_symmetric``        a covariance differs from its transpose
 ``covariance_not_positive_definite`` a covariance is not positive definite
 ``map_full``                        a new landmark would exceed ``max_landmarks``

@@ -26,7 +26,8 @@ import numpy as np
 from .config import EXTERNAL_ESTIMATE_MODES, FastSlamConfig
 from .errors import (InvalidControlError, InvalidEstimateError, InvalidInputError,
                      InvalidObservationError)
-from .models import covariance_problem, lower_cholesky_2x2, novel_information, wrap_angle
+from .models import (MAX_ABS_COORDINATE_M, covariance_problem, lower_cholesky_2x2,
+                     novel_information, wrap_angle)
 from .resampling import effective_sample_size, RESAMPLER_FUNCTIONS
 
 INITIAL_LANDMARK_CAPACITY = 16
@@ -369,6 +370,21 @@ class FastSlam:
         """
         return self._update(*self._checked_observations(observations))
 
+    def check_observations(self, observations: Observations):
+        """Raise as :meth:`update` would, without updating (e.g. to drop bad input early).
+
+        Parameters
+        ----------
+        observations : Observations
+
+        Raises
+        ------
+        InvalidObservationError
+            The reason :meth:`update` would raise now; a later update can only find
+            more (the map only fills up).
+        """
+        self._checked_observations(observations)
+
     def resample_if_needed(self):
         """Finish a step: resample if the policy says so (every step, or ESS < threshold).
 
@@ -502,7 +518,8 @@ class FastSlam:
         ------
         InvalidEstimateError
             ``landmark_id_not_integer``, ``landmark_id_negative``,
-            ``estimate_shape_invalid``, ``estimate_non_finite``, ``covariance_*``,
+            ``landmark_id_out_of_range``, ``estimate_shape_invalid``,
+            ``estimate_non_finite``, ``estimate_out_of_range``, ``covariance_*``,
             ``map_full``; with the state unchanged.
         ValueError
             If ``mode`` is not one of the two modes.
@@ -511,6 +528,9 @@ class FastSlam:
         if mode not in EXTERNAL_ESTIMATE_MODES:
             raise ValueError(f'mode must be one of {EXTERNAL_ESTIMATE_MODES}, got {mode!r}')
         landmark_id, mean, cov = self._checked_estimate(landmark_id, mean, cov)
+        if landmark_id not in self._slot_of and self.num_landmarks >= self._config.max_landmarks:
+            raise InvalidEstimateError('map_full',
+                                       f'max_landmarks={self._config.max_landmarks}')
         slot = self._slot_for(landmark_id)
         seen = self._seen[:, slot]
         if mode == 'information_update' and seen.any():
@@ -525,6 +545,24 @@ class FastSlam:
             self._means[:, slot] = mean
             self._covs[:, slot] = cov
         self._seen[:, slot] = True
+
+    def check_external_estimate(self, landmark_id, mean, cov):
+        """Raise as :meth:`apply_external_estimate` would for these values, changing nothing.
+
+        The map's capacity (``map_full``) is not checked: it depends on which estimates
+        are applied.
+
+        Parameters
+        ----------
+        landmark_id, mean, cov
+            As for :meth:`apply_external_estimate`.
+
+        Raises
+        ------
+        InvalidEstimateError
+            Any reason of :meth:`apply_external_estimate` but ``map_full``.
+        """
+        self._checked_estimate(landmark_id, mean, cov)
 
     # -- internals ---------------------------------------------------------------------
 
@@ -559,6 +597,11 @@ class FastSlam:
         ids, xy = observations.ids, observations.xy
         if (ids < 0).any():
             raise InvalidObservationError('landmark_id_negative', f'ids {ids[ids < 0]}')
+        if (ids > self._config.max_landmark_id).any():
+            raise InvalidObservationError(
+                'landmark_id_out_of_range',
+                f'ids {ids[ids > self._config.max_landmark_id]} above max_landmark_id='
+                f'{self._config.max_landmark_id}')
         if not np.isfinite(xy).all():
             raise InvalidObservationError('observation_non_finite', 'xy has NaN or inf')
         too_far = np.hypot(xy[:, 0], xy[:, 1]) > self._config.max_observation_range_m
@@ -591,6 +634,9 @@ class FastSlam:
         landmark_id = int(landmark_id)
         if landmark_id < 0:
             raise InvalidEstimateError('landmark_id_negative', f'got {landmark_id}')
+        if landmark_id > self._config.max_landmark_id:
+            raise InvalidEstimateError('landmark_id_out_of_range', f'got {landmark_id} above '
+                                       f'max_landmark_id={self._config.max_landmark_id}')
         mean = np.asarray(mean, dtype=float)
         cov = np.asarray(cov, dtype=float)
         if mean.shape != (2,) or cov.shape != (2, 2):
@@ -598,12 +644,12 @@ class FastSlam:
                                        f'mean {mean.shape}, cov {cov.shape}')
         if not np.isfinite(mean).all():
             raise InvalidEstimateError('estimate_non_finite', f'mean {mean}')
+        if np.abs(mean).max() > MAX_ABS_COORDINATE_M:
+            raise InvalidEstimateError('estimate_out_of_range',
+                                       f'mean {mean} beyond {MAX_ABS_COORDINATE_M} m')
         problem = covariance_problem(cov)
         if problem is not None:
             raise InvalidEstimateError(problem, f'landmark {landmark_id}: {cov.tolist()}')
-        if landmark_id not in self._slot_of and self.num_landmarks >= self._config.max_landmarks:
-            raise InvalidEstimateError('map_full',
-                                       f'max_landmarks={self._config.max_landmarks}')
         return landmark_id, mean, 0.5 * (cov + cov.T)
 
     def _slot_for(self, landmark_id):

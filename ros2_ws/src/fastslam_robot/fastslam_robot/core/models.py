@@ -17,6 +17,11 @@ import math
 
 import numpy as np
 
+# Largest variance [m^2] of a covariance (a 1000 km standard deviation) and largest
+# |coordinate| [m] of a landmark estimate: within them the filter's squares, determinants
+# and inverses cannot overflow.
+MAX_VARIANCE = 1e12
+MAX_ABS_COORDINATE_M = 1e9
 # Relative tolerance of the symmetry check of a covariance, scaled by its largest diagonal.
 SYMMETRY_RTOL = 1e-9
 # Smallest variance of a positive definite covariance [m^2] (a 1 micrometre standard deviation).
@@ -70,7 +75,8 @@ def covariance_problem(covariances, positive_definite=True):
 
     Positive definite here means numerically so: both variances at least
     ``MIN_VARIANCE`` and ``det > PD_RTOL * cxx * cyy`` (correlation below 1 by a margin),
-    which keeps every determinant the filter forms far from underflow.
+    which keeps every determinant the filter forms far from underflow. Either way both
+    variances must be at most ``MAX_VARIANCE``.
 
     Parameters
     ----------
@@ -82,13 +88,16 @@ def covariance_problem(covariances, positive_definite=True):
     Returns
     -------
     str or None
-        ``'covariance_non_finite'``, ``'covariance_not_symmetric'``,
-        ``'covariance_not_positive_definite'``, or None when all are valid.
+        ``'covariance_non_finite'``, ``'covariance_out_of_range'``,
+        ``'covariance_not_symmetric'``, ``'covariance_not_positive_definite'``, or None
+        when all are valid.
     """
     c = np.asarray(covariances, dtype=float)
     if not np.isfinite(c).all():
         return 'covariance_non_finite'
     cxx, cxy, cyx, cyy = c[..., 0, 0], c[..., 0, 1], c[..., 1, 0], c[..., 1, 1]
+    if (cxx > MAX_VARIANCE).any() or (cyy > MAX_VARIANCE).any():
+        return 'covariance_out_of_range'
     scale = np.maximum(np.abs(cxx), np.abs(cyy))
     if (np.abs(cxy - cyx) > SYMMETRY_RTOL * scale).any():
         return 'covariance_not_symmetric'

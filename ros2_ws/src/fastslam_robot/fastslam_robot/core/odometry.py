@@ -16,7 +16,7 @@ from .models import wrap_angle
 
 
 class InvalidOdometryError(InvalidInputError):
-    """An odometry sample that is non-finite or does not advance in time."""
+    """An odometry sample that is non-finite, does not advance in time, or jumps."""
 
 
 def control_between(start, end):
@@ -54,9 +54,18 @@ class OdometryTrack:
     The first sample sets the cursor: the time and pose the filter's particles stand at.
     :meth:`controls_until` then returns the controls from the cursor to a later time and
     moves the cursor there.
+
+    Parameters
+    ----------
+    max_step_distance_m : float
+        Largest distance [m] between consecutive samples (the filter's bound on ``|d|``).
+    max_step_rotation_rad : float
+        Largest ``|dth|`` [rad] between consecutive samples.
     """
 
-    def __init__(self):
+    def __init__(self, max_step_distance_m=math.inf, max_step_rotation_rad=math.inf):
+        self.max_step_distance_m = max_step_distance_m
+        self.max_step_rotation_rad = max_step_rotation_rad
         self._stamps = []
         self._poses = []
         self.cursor_time = None
@@ -68,7 +77,12 @@ class OdometryTrack:
         return self._stamps[-1] if self._stamps else None
 
     def add(self, stamp, pose):
-        """Append a sample; raises :class:`InvalidOdometryError` (state unchanged) if bad.
+        """Append a sample, or raise with the state unchanged.
+
+        A sample whose motion from the previous one exceeds the bounds would give
+        controls the filter rejects, before and after it, so it is rejected here. The
+        distance bound applies to the whole displacement: a control only sees its
+        projection on the heading, so a sideways jump would otherwise pass.
 
         Parameters
         ----------
@@ -76,6 +90,12 @@ class OdometryTrack:
             Time [s]; must be later than every earlier sample's.
         pose : sequence of float, shape (3,)
             ``(x [m], y [m], th [rad])`` in the odometry frame.
+
+        Raises
+        ------
+        InvalidOdometryError
+            ``odometry_non_finite``, ``odometry_stamp_not_increasing`` or
+            ``odometry_jump``.
         """
         pose = tuple(float(v) for v in pose)
         if not (math.isfinite(stamp) and all(math.isfinite(v) for v in pose)):
@@ -83,6 +103,14 @@ class OdometryTrack:
         if self._stamps and stamp <= self._stamps[-1]:
             raise InvalidOdometryError(
                 'odometry_stamp_not_increasing', f'stamp {stamp} after {self._stamps[-1]}')
+        if self._stamps:
+            last = self._poses[-1]
+            distance = math.hypot(pose[0] - last[0], pose[1] - last[1])
+            rotation = wrap_angle(pose[2] - last[2])
+            if distance > self.max_step_distance_m or abs(rotation) > self.max_step_rotation_rad:
+                raise InvalidOdometryError(
+                    'odometry_jump', f'moved {distance} m and {rotation} rad from {last}, '
+                    f'bounds {self.max_step_distance_m} m and {self.max_step_rotation_rad} rad')
         self._stamps.append(stamp)
         self._poses.append(pose)
         if self.cursor_time is None:
