@@ -24,9 +24,13 @@
 
     # --- bad input bounds: inputs beyond them are rejected, counted in status and logged ---
     max_landmarks: 1024                  # map capacity
+    max_landmark_id: 65535               # larger observed or fused ids are rejected (the broker's bound)
     max_observation_range_m: 10.0        # farther observations are rejected
     max_step_distance_m: 1.0             # largest |d| of one control
     max_step_rotation_rad: 3.141592653589793  # largest |dth| of one control
+    # The two bounds above also apply between consecutive odometry samples (a jump is rejected).
+    max_stamp_lead_s: 5.0                # odometry and observations stamped further ahead of the
+                                         # node clock are rejected (once a simulated clock runs)
 
     # --- start ---
     initial_pose_from_odometry: true     # start the particles at the first odometry pose

@@ -15,6 +15,8 @@ from .core import Observations
 
 # Marker ellipses span this many standard deviations along each principal axis.
 ELLIPSE_SIGMAS = 2.0
+# Largest |q.q - 1| of an orientation taken as a rotation (tf2's normalisation tolerance).
+QUATERNION_NORM_TOLERANCE = 0.01
 
 
 def stamp_to_seconds(stamp: Time) -> float:
@@ -31,6 +33,11 @@ def seconds_to_stamp(seconds: float) -> Time:
 def yaw_of(q: Quaternion) -> float:
     """Heading [rad] of a quaternion (rotation about z)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def is_unit_quaternion(q: Quaternion) -> bool:
+    """True for a quaternion of norm 1 within ``QUATERNION_NORM_TOLERANCE`` (False for NaN)."""
+    return abs(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w - 1.0) <= QUATERNION_NORM_TOLERANCE
 
 
 def quaternion_of_yaw(yaw: float) -> Quaternion:

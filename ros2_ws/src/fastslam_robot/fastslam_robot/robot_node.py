@@ -47,7 +47,7 @@ LOG_THROTTLE_S = 5.0
 MAX_PENDING_OBSERVATIONS = 1000
 FILTER_PARAMETERS = (  # FastSlamConfig fields set from parameters of the same name
     'num_particles', 'new_landmark_weight', 'resampling', 'ess_threshold', 'resampler',
-    'log_weights', 'joseph_form', 'max_landmarks', 'max_observation_range_m',
+    'log_weights', 'joseph_form', 'max_landmarks', 'max_landmark_id', 'max_observation_range_m',
     'max_step_distance_m', 'max_step_rotation_rad')
 
 
@@ -82,12 +82,19 @@ def _parameter_table(defaults: FastSlamConfig):
         ('joseph_form', defaults.joseph_form, _descriptor('Joseph-form covariance update')),
         ('max_landmarks', defaults.max_landmarks,
          _descriptor('Map capacity; more landmarks are rejected', integer_range=(1, 1000000))),
+        ('max_landmark_id', defaults.max_landmark_id,
+         _descriptor('Observed or fused landmark ids above this are rejected',
+                     integer_range=(0, 2**63 - 1))),
         ('max_observation_range_m', defaults.max_observation_range_m,
          _descriptor('Observations farther than this [m] are rejected', float_range=(0.0, 1e6))),
         ('max_step_distance_m', defaults.max_step_distance_m,
          _descriptor('Largest |d| [m] of one control', float_range=(0.0, 1e6))),
         ('max_step_rotation_rad', defaults.max_step_rotation_rad,
          _descriptor('Largest |dth| [rad] of one control', float_range=(0.0, 7.0))),
+        ('max_stamp_lead_s', 5.0, _descriptor(
+            'Odometry and observations stamped more than this [s] ahead of the node clock are '
+            'rejected (not checked while a simulated clock has not started)',
+            float_range=(0.0, 1e9))),
         ('seed', 0, _descriptor('Seed of the particle filter\'s random generator',
                                 integer_range=(0, 2**31 - 1))),
         ('initial_pose_from_odometry', True, _descriptor(
@@ -145,20 +152,22 @@ class FastSlamNode(Node):
         self.map_frame = value('map_frame')
         self.base_frame = value('base_frame') or f'{self.robot_id}/base_link'
         self.max_prediction_interval_s = value('max_prediction_interval_s')
+        self.max_stamp_lead_s = value('max_stamp_lead_s')
         self.visualization_every = value('visualization_every_n_steps')
         self.fused_topic = value('fused_topic')
 
         self.slam = None  # built at the first odometry sample, which fixes the start
-        self.odometry = OdometryTrack()
+        self.odometry = OdometryTrack(config.max_step_distance_m, config.max_step_rotation_rad)
         self.pending = []  # (stamp, step, Observations) sorted by stamp
         self.last_observation_stamp = -np.inf
         self.awaiting_fused_step = None  # step held until the broker answers it
         self.awaiting_since = None
         self.broker_silent = False  # set after a wait timeout, cleared by the next fused map
+        self.fused_step = None  # step of the last fused map accepted
         self.applied_fused_counts = {}  # landmark id -> fused observation count applied
         self.rejections = collections.Counter()
         self.steps_processed = 0
-        self.last_step = 0
+        self.last_step = None  # of the last step run
         self.last_result = None
         self.fused_applied = 0
         self.degenerate_recoveries = 0
@@ -195,8 +204,22 @@ class FastSlamNode(Node):
         self.get_logger().warning(f'rejected input ({reason}): {detail}',
                                   throttle_duration_sec=LOG_THROTTLE_S)
 
+    def ahead_of_clock(self, stamp):
+        """True for a stamp [s] beyond max_stamp_lead_s of the node clock (once it runs)."""
+        now_ns = self.get_clock().now().nanoseconds
+        return now_ns > 0 and stamp > now_ns * 1e-9 + self.max_stamp_lead_s
+
     def on_odometry(self, msg):
         stamp, pose = conversions.odometry_sample(msg)
+        if msg.child_frame_id != self.base_frame:
+            self.reject('odometry_wrong_frame', f'child frame {msg.child_frame_id!r}')
+            return
+        if not conversions.is_unit_quaternion(msg.pose.pose.orientation):
+            self.reject('odometry_orientation_invalid', f'{msg.pose.pose.orientation}')
+            return
+        if self.ahead_of_clock(stamp):
+            self.reject('odometry_stamp_in_future', f'stamp {stamp}')
+            return
         try:
             self.odometry.add(stamp, pose)
         except InvalidInputError as error:
@@ -208,29 +231,59 @@ class FastSlamNode(Node):
         self.process()
 
     def on_observations(self, msg):
+        """Queue an observation set; a bad one is dropped whole, before it becomes a step."""
         stamp = conversions.stamp_to_seconds(msg.header.stamp)
         if msg.robot_id and msg.robot_id != self.robot_id:
             self.reject('observation_wrong_robot', f'robot_id {msg.robot_id!r}')
         elif msg.header.frame_id != self.base_frame:
             self.reject('observation_wrong_frame', f'frame {msg.header.frame_id!r}')
-        elif not np.isfinite(stamp) or stamp <= self.last_observation_stamp:
+        elif stamp <= self.last_observation_stamp:
             self.reject('observation_out_of_order', f'stamp {stamp} after '
                         f'{self.last_observation_stamp}')
-        elif any(step == msg.step and t == stamp for t, step, _ in self.pending):
+        elif self.ahead_of_clock(stamp):
+            self.reject('observation_stamp_in_future', f'stamp {stamp}')
+        elif self.last_step is not None and msg.step <= self.last_step:
+            self.reject('observation_step_out_of_order', f'step {msg.step} after {self.last_step}')
+        elif any(step == msg.step for _, step, _ in self.pending):
             self.reject('observation_duplicate', f'step {msg.step}')
         else:
+            try:
+                observations = conversions.observations_from_message(msg)
+                if self.slam is not None:
+                    self.slam.check_observations(observations)
+            except InvalidInputError as error:
+                self.reject(error.reason, error)
+                return
             if len(self.pending) >= MAX_PENDING_OBSERVATIONS:
                 self.reject('observation_queue_overflow', 'no odometry reaches the oldest')
                 self.pending.pop(0)
-            bisect.insort(self.pending, (stamp, msg.step, conversions.observations_from_message(msg)),
-                          key=lambda entry: entry[0])
+            bisect.insort(self.pending, (stamp, msg.step, observations), key=lambda entry: entry[0])
             self.process()
 
     def on_fused(self, msg):
-        self.broker_silent = False
+        """Apply a fused map; one with any invalid entry, or an older step, is dropped whole."""
+        if msg.header.frame_id != self.map_frame:
+            self.reject('fused_wrong_frame', f'frame {msg.header.frame_id!r}')
+            return
+        if self.fused_step is not None and msg.step < self.fused_step:
+            self.reject('fused_out_of_order', f'step {msg.step} after {self.fused_step}')
+            return
         if self.slam is None:
             return  # the transient-local map reaches a restarted robot again with new data
-        for landmark_id, mean, covariance, count, robots in conversions.external_estimates(msg):
+        entries = list(conversions.external_estimates(msg))
+        problems = []
+        for landmark_id, mean, covariance, _, _ in entries:
+            try:
+                self.slam.check_external_estimate(landmark_id, mean, covariance)
+            except InvalidInputError as error:
+                problems.append(error)
+        for error in problems:
+            self.reject('fused_' + error.reason, error)
+        if problems:
+            return
+        self.broker_silent = False
+        self.fused_step = msg.step
+        for landmark_id, mean, covariance, count, robots in entries:
             if self.robot_id not in robots or self.applied_fused_counts.get(landmark_id) == count:
                 continue
             try:
@@ -258,6 +311,11 @@ class FastSlamNode(Node):
         """Run the filter over every observation set the odometry now reaches."""
         while self.slam is not None and self.awaiting_fused_step is None:
             if self.pending and self.odometry.covers(self.pending[0][0]):
+                if self.pending[0][0] < self.odometry.cursor_time:
+                    stamp, step, _ = self.pending.pop(0)
+                    self.reject('observation_out_of_order', f'step {step} at {stamp}, before the '
+                                f'filter\'s time {self.odometry.cursor_time}')
+                    continue
                 if self.should_wait_for_broker() and not self.broker_matched():
                     self.awaiting_since = self.awaiting_since or time.monotonic()
                     return  # held until the broker is matched (check_broker_wait)

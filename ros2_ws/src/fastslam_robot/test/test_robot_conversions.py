@@ -6,6 +6,7 @@ from fastslam_msgs.msg import LandmarkEstimate, LandmarkEstimateArray, LandmarkO
 from fastslam_msgs.msg import LandmarkObservationArray
 from fastslam_robot import conversions
 from fastslam_robot.core import LandmarkEstimates
+from geometry_msgs.msg import Quaternion
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Header
 
@@ -104,3 +105,11 @@ def test_fused_entries_keep_their_contributors():
         contributing_robots=['robot1', 'robot2'])])
     (entry,) = conversions.external_estimates(msg)
     assert entry[4] == ('robot1', 'robot2') and entry[3] == 9
+
+
+def test_only_unit_quaternions_are_rotations():
+    assert conversions.is_unit_quaternion(conversions.quaternion_of_yaw(2.5))
+    assert conversions.is_unit_quaternion(Quaternion(z=0.6, w=0.801))
+    for q in (Quaternion(w=0.0), Quaternion(z=1e200, w=1e200), Quaternion(z=math.nan),
+              Quaternion(x=math.inf), Quaternion(z=0.7, w=0.8)):
+        assert not conversions.is_unit_quaternion(q)
