@@ -5,6 +5,7 @@ matched, then publishes steps either in lockstep with the robots' status reports
 (synchronous) or at a fixed rate (free-running), and exits after the last step.
 """
 import argparse
+import collections
 import json
 import sys
 import time
@@ -32,6 +33,7 @@ CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 MODES = ('synchronous', 'free_running')
 PROGRESS_EVERY_FRACTION = 0.1
+LOG_THROTTLE_S = 5.0
 
 
 def descriptor(description, float_range=None, integer_range=None):
@@ -67,8 +69,9 @@ FEEDER_PARAMETERS = [
         float_range=(0.0, 3600.0))),
     ('map_frame', 'map', descriptor('World frame of ground truth')),
     ('timing_file', '', descriptor(
-        'If set, a JSON file written at the end: steps, startup_s (waiting for the nodes) '
-        'and stepping_s (first step to the robots\' last report), wall time')),
+        'If set, a JSON file written at the end: steps, startup_s (waiting for the nodes), '
+        'stepping_s (first step to the robots\' last report), wall time, and '
+        'rejected_statuses (count per reason)')),
 ]
 
 
@@ -96,6 +99,7 @@ class InputFeeder(Node):
         self.ready_signal = not self.value('ready_topic')
         self.steps_published = 0
         self.next_progress = PROGRESS_EVERY_FRACTION
+        self.rejections = collections.Counter()  # statuses not counted, per reason
 
     def value(self, name):
         return self.get_parameter(name).value
@@ -182,6 +186,15 @@ class InputFeeder(Node):
                                    f'({time.monotonic() - self.started_at:.1f} s)')
 
     def on_status(self, name, msg):
+        reason = ('status_wrong_robot' if msg.robot_id != name
+                  else self.lockstep.rejection(name, msg.step))
+        if reason is not None:
+            self.rejections[reason] += 1
+            self.get_logger().warning(
+                f'rejected status on /{name}/status ({reason}): robot_id {msg.robot_id!r}, '
+                f'step {msg.step}, last published {self.lockstep.step}',
+                throttle_duration_sec=LOG_THROTTLE_S)
+            return
         if self.lockstep.reported(name, msg.step):
             self.get_logger().info(f'{name} reports again (step {msg.step}): waiting for it')
         if self.running and self.mode == 'synchronous' and not self.lockstep.awaited():
@@ -199,11 +212,13 @@ class InputFeeder(Node):
         now = time.monotonic()
         timing = {'steps': self.steps_published,
                   'startup_s': self.first_step_at - self.started_at,
-                  'stepping_s': now - self.first_step_at}
+                  'stepping_s': now - self.first_step_at,
+                  'rejected_statuses': dict(sorted(self.rejections.items()))}
         self.get_logger().info(
             f'done: {timing["steps"]} steps in {timing["stepping_s"]:.2f} s '
             f'({timing["steps"] / max(timing["stepping_s"], 1e-9):.0f} steps/s) after '
-            f'{timing["startup_s"]:.2f} s waiting for the nodes')
+            f'{timing["startup_s"]:.2f} s waiting for the nodes'
+            + (f'; statuses rejected: {timing["rejected_statuses"]}' if self.rejections else ''))
         if self.value('timing_file'):
             with open(self.value('timing_file'), 'w') as timing_file:
                 json.dump(timing, timing_file)

@@ -2,7 +2,9 @@
 
 The publisher of a step waits until every robot has reported it (its status ``step``).
 A robot silent for longer than the timeout is declared unresponsive and no longer waited
-for, until it reports again.
+for, until it reports again. A report that cannot be true is rejected: a step not yet
+published (a forged or stale status would otherwise make the publisher skip ahead), or
+a step below one the robot already reported.
 """
 
 
@@ -27,6 +29,22 @@ class Lockstep:
     def published(self, step, now_s):
         """Step ``step`` went out at time ``now_s`` [s]."""
         self.step, self.published_at = step, now_s
+
+    def rejection(self, robot, step):
+        """Why a robot's report of ``step`` is not counted, or None if it is.
+
+        Returns
+        -------
+        str or None
+            ``'status_step_ahead'`` (beyond the step last published, or before the
+            first), ``'status_step_behind'`` (below the robot's last counted report).
+        """
+        if self.step is None or step > self.step:
+            return 'status_step_ahead'
+        last = self.reported_step[robot]
+        if last is not None and step < last:
+            return 'status_step_behind'
+        return None
 
     def reported(self, robot, step):
         """Record a robot's report; True when it had been unresponsive until now."""

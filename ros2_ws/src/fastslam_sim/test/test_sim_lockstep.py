@@ -1,0 +1,35 @@
+"""Lockstep bookkeeping of the feeders: who a step waits for, and which reports count."""
+from fastslam_sim.lockstep import Lockstep
+
+
+def test_a_step_waits_for_every_robot_until_the_timeout():
+    lockstep = Lockstep(['robot1', 'robot2'], timeout_s=2.0)
+    lockstep.published(0, now_s=10.0)
+    assert lockstep.awaited() == ['robot1', 'robot2']
+    lockstep.reported('robot1', 0)
+    assert lockstep.awaited() == ['robot2']
+    assert lockstep.overdue(11.0) == []
+    assert lockstep.overdue(12.0) == ['robot2']
+    lockstep.published(1, now_s=12.0)
+    assert lockstep.awaited() == ['robot1']
+    assert lockstep.reported('robot2', 1)  # back: waited for again
+    assert lockstep.awaited() == ['robot1']
+
+
+def test_a_report_of_a_step_not_yet_published_is_rejected():
+    lockstep = Lockstep(['robot1', 'robot2'], timeout_s=2.0)
+    assert lockstep.rejection('robot1', 0) == 'status_step_ahead'  # nothing published yet
+    lockstep.published(5, now_s=0.0)
+    assert lockstep.rejection('robot1', 6) == 'status_step_ahead'
+    assert lockstep.rejection('robot1', 2**64 - 1) == 'status_step_ahead'
+    assert lockstep.rejection('robot1', 5) is None
+    assert lockstep.rejection('robot1', 3) is None  # late, but not yet contradicted
+
+
+def test_a_report_below_the_robots_last_one_is_rejected():
+    lockstep = Lockstep(['robot1'], timeout_s=2.0)
+    lockstep.published(5, now_s=0.0)
+    lockstep.reported('robot1', 5)
+    assert lockstep.rejection('robot1', 4) == 'status_step_behind'
+    assert lockstep.rejection('robot1', 5) is None  # a repeat changes nothing
+    assert lockstep.awaited() == []
