@@ -5,11 +5,13 @@ signalling the whole group: ``ros2 run`` and wrapper scripts do not forward sign
 A command prefix per process name runs a node elsewhere or otherwise, e.g.
 ``ip netns exec robot1`` (another network namespace) or ``taskset -c 1``: the prefix
 must exec the command (as ``ip netns exec``, ``nice``, ``taskset`` and ``env`` do), so
-that signalling the group reaches the node.
+that signalling the group reaches the node. Processes are reaped with ``os.wait4``,
+which also gives each one's peak memory.
 """
 import os
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
@@ -48,6 +50,7 @@ class Launcher:
         self.prefixes = {name: [str(a) for a in prefix]
                          for name, prefix in (prefixes or {}).items()}
         self.processes = {}
+        self.peak_memory_kb = {}  # name -> peak resident set size [KiB] of an exited process
 
     def command(self, name, argv):
         """The command line that :meth:`start` runs for process ``name``."""
@@ -72,6 +75,43 @@ class Launcher:
         name = next((n for n, p in self.processes.items() if p is process), process)
         return self.log_path(name).read_text(errors='replace')
 
+    def poll(self, name):
+        """Exit code of a process, or None while it runs (see :meth:`wait`)."""
+        return self.wait(name, timeout_s=0.0)
+
+    def wait(self, name, timeout_s=None):
+        """Wait for a process to exit and reap it, keeping its peak memory.
+
+        Parameters
+        ----------
+        name : str
+            A process started by :meth:`start`.
+        timeout_s : float, optional
+            Give up after this long [s]; default: wait as long as it takes.
+
+        Returns
+        -------
+        int or None
+            The exit code (negative: the signal that ended it), None on timeout. Its peak
+            resident set size (``ru_maxrss`` of ``os.wait4``) goes to
+            :attr:`peak_memory_kb`, unless something else reaped it first.
+        """
+        process = self.processes[name]
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while process.returncode is None:
+            try:
+                pid, status, usage = os.wait4(process.pid, os.WNOHANG)
+            except ChildProcessError:  # reaped by a direct Popen.wait() or poll()
+                return process.wait()
+            if pid:
+                process.returncode = os.waitstatus_to_exitcode(status)
+                self.peak_memory_kb[name] = usage.ru_maxrss
+            elif deadline is not None and time.monotonic() >= deadline:
+                return None
+            else:
+                time.sleep(0.02)
+        return process.returncode
+
     @staticmethod
     def signal_group(process, sig):
         """Send ``sig`` to the process's whole group."""
@@ -83,13 +123,11 @@ class Launcher:
     def stop(self, name, timeout_s=10.0, sig=signal.SIGINT):
         """Signal a process group, wait, SIGKILL it if still alive; returns the exit code."""
         process = self.processes[name]
-        if process.poll() is None:
+        if self.poll(name) is None:
             self.signal_group(process, sig)
-            try:
-                process.wait(timeout_s)
-            except subprocess.TimeoutExpired:
+            if self.wait(name, timeout_s) is None:
                 self.signal_group(process, signal.SIGKILL)
-                process.wait()
+                self.wait(name)
         return process.returncode
 
     def stop_all(self, timeout_s=10.0):

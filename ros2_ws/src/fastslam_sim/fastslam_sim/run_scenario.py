@@ -12,7 +12,8 @@ on the current ROS_DOMAIN_ID, waits for the run to end, stops everything cleanly
 writes into the output folder:
 
   metadata.yaml, <name>_0.mcap   the rosbag2 bag of every topic of the run
-  run.yaml                       what was run: options and every node's parameters
+  run.yaml                       what was run: options, every node's parameters, statuses
+                                 the feeder rejected, each process's peak memory (MiB)
   scenario.yaml                  copy of the scenario file (simulated runs)
   logs/<node>.log                each process's output
   summary.json, figures/*.png    the evaluation (see evaluate_run)
@@ -28,7 +29,6 @@ import argparse
 import json
 import shlex
 import shutil
-import signal
 import sys
 import tempfile
 import time
@@ -348,7 +348,7 @@ def execute(plan, out):
         process = launcher.start('feeder', [executable(*feeder), '--ros-args', '--params-file',
                                             write_parameters(work / 'feeder.yaml',
                                                              feeder_parameters)])
-        show_progress(launcher, process, options.timeout_s, started)
+        show_progress(launcher, options.timeout_s, started)
         feeder_code = process.returncode
         for name in list(launcher.processes):
             if name not in ('feeder', 'recorder'):
@@ -371,20 +371,20 @@ def execute(plan, out):
     timing = json.loads((work / 'timing.json').read_text())
     shutil.rmtree(work, ignore_errors=True)
     return {'wall_s': time.monotonic() - started, 'robot_parameters': robot_parameters,
+            'peak_memory_mb': {name: round(kb / 1024, 1)
+                               for name, kb in launcher.peak_memory_kb.items()},
             'broker_parameters': plan.broker_parameters() if plan.fusion != 'none' else None,
             'feeder_parameters': feeder_parameters, **timing}
 
 
-def show_progress(launcher, process, timeout_s, started):
+def show_progress(launcher, timeout_s, started):
     """Echo the feeder's progress lines until it exits; stop it after ``timeout_s``."""
     shown = 0
-    while process.poll() is None:
+    while launcher.wait('feeder', 0.2) is None:
         if time.monotonic() - started > timeout_s:
-            launcher.signal_group(process, signal.SIGINT)
-            process.wait(10)
+            launcher.stop('feeder')
             raise RunError(f'the run took longer than {timeout_s} s')
-        time.sleep(0.2)
-        lines = launcher.output(process).splitlines()
+        lines = launcher.output('feeder').splitlines()
         for line in lines[shown:]:
             if 'progress:' in line or 'going on without' in line or 'ERROR' in line:
                 print(line.split('] ', 2)[-1].strip(), flush=True)
@@ -402,6 +402,7 @@ def run(argv=None):
         'fusion': plan.fusion, 'fusion_mode': plan.fusion_mode, 'mode': options.mode,
         'robots': plan.robots, 'steps': info['steps'], 'wall_s': round(info['wall_s'], 3),
         'startup_s': round(info['startup_s'], 3), 'stepping_s': round(info['stepping_s'], 3),
+        'rejected_statuses': info['rejected_statuses'], 'peak_memory_mb': info['peak_memory_mb'],
         'replay_of': str(Path(options.replay).resolve()) if options.replay else None,
         'robot_parameters': info['robot_parameters'],
         'broker_parameters': info['broker_parameters'],

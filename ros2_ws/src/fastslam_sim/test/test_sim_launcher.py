@@ -1,0 +1,27 @@
+"""The launcher reaps its processes with os.wait4 and keeps each one's peak memory."""
+import signal
+import sys
+
+from fastslam_sim.launcher import Launcher
+
+ALLOCATE_64_MB = 'import time; block = bytearray(64 * 2**20); time.sleep(0.2)'
+
+
+def test_exit_codes_and_peak_memory_of_finished_and_stopped_processes(tmp_path):
+    launcher = Launcher(tmp_path)
+    launcher.start('big', [sys.executable, '-c', ALLOCATE_64_MB])
+    launcher.start('sleeper', [sys.executable, '-c', 'import time; time.sleep(60)'])
+    assert launcher.poll('sleeper') is None
+    assert launcher.wait('sleeper', timeout_s=0.1) is None
+    assert launcher.wait('big', timeout_s=30) == 0
+    assert launcher.stop('sleeper', sig=signal.SIGTERM) == -signal.SIGTERM
+    assert launcher.peak_memory_kb['big'] > 64 * 1024
+    assert 0 < launcher.peak_memory_kb['sleeper'] < 64 * 1024
+    assert launcher.stop('big') == 0  # already reaped: its code again
+
+
+def test_a_process_reaped_elsewhere_still_reports_its_code(tmp_path):
+    launcher = Launcher(tmp_path)
+    process = launcher.start('quick', [sys.executable, '-c', 'raise SystemExit(3)'])
+    assert process.wait(30) == 3
+    assert launcher.wait('quick') == 3 and 'quick' not in launcher.peak_memory_kb
