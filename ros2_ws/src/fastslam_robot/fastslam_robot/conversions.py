@@ -111,6 +111,22 @@ def landmark_estimates_message(estimates, header: Header, source: str, step: int
     return LandmarkEstimateArray(header=header, source=source, step=step, landmarks=landmarks)
 
 
+def estimate_arrays(msg):
+    """Entries of a ``LandmarkEstimateArray`` as arrays.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(landmark_ids (K,) int64, means (K, 2), covariances (K, 2, 2))``.
+    """
+    count = len(msg.landmarks)
+    ids = np.fromiter((e.landmark_id for e in msg.landmarks), dtype=np.int64, count=count)
+    means = np.array([(e.x, e.y) for e in msg.landmarks], dtype=float).reshape(count, 2)
+    covariances = np.array([e.covariance for e in msg.landmarks],
+                           dtype=float).reshape(count, 2, 2)
+    return ids, means, covariances
+
+
 def external_estimates(msg):
     """Entries of a fused ``LandmarkEstimateArray`` as plain tuples.
 

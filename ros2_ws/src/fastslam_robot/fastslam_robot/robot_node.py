@@ -36,14 +36,22 @@ from .core.odometry import OdometryTrack
 # Inputs and reports: reliable, deep enough that a burst is never dropped.
 STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-# Latest state, for viewers that join late (RViz, Foxglove) and robots that restart.
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+# Latest state, published every step, for late joiners (viewers, a restarted robot).
+# The history holds the samples the reliable protocol still has to deliver: with a
+# depth of 1 a recorder lagging by one step under load lost messages.
+LATCHED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST)
+# The broker's latched map, with room for a burst: a depth of 1 would let any other
+# publisher on the topic push the broker's answer out before it is read.
+FUSED_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       history=HistoryPolicy.KEEP_LAST)
 VIEW_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 
-LOG_THROTTLE_S = 5.0
+LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
+                      # ~2 ms a call in caller inspection: too slow for a flood of bad input)
 MAX_PENDING_OBSERVATIONS = 1000
 FILTER_PARAMETERS = (  # FastSlamConfig fields set from parameters of the same name
     'num_particles', 'new_landmark_weight', 'resampling', 'ess_threshold', 'resampler',
@@ -166,6 +174,7 @@ class FastSlamNode(Node):
         self.fused_step = None  # step of the last fused map accepted
         self.applied_fused_counts = {}  # landmark id -> fused observation count applied
         self.rejections = collections.Counter()
+        self.rejection_logged_at = -np.inf
         self.steps_processed = 0
         self.last_step = None  # of the last step run
         self.last_result = None
@@ -187,7 +196,7 @@ class FastSlamNode(Node):
             self.estimates_pub = self.create_publisher(
                 LandmarkEstimateArray, value('estimates_topic'), STREAM_QOS)
             self.create_subscription(LandmarkEstimateArray, self.fused_topic, self.on_fused,
-                                     LATCHED_QOS)
+                                     FUSED_QOS)
         self.create_subscription(Odometry, 'odom', self.on_odometry, STREAM_QOS)
         self.create_subscription(LandmarkObservationArray, 'landmark_observations',
                                  self.on_observations, STREAM_QOS)
@@ -201,8 +210,11 @@ class FastSlamNode(Node):
     # ----------------------------------------------------------------- inputs
     def reject(self, reason, detail):
         self.rejections[reason] += 1
-        self.get_logger().warning(f'rejected input ({reason}): {detail}',
-                                  throttle_duration_sec=LOG_THROTTLE_S)
+        now = time.monotonic()
+        if now - self.rejection_logged_at >= LOG_THROTTLE_S:
+            self.rejection_logged_at = now
+            self.get_logger().warning(f'rejected input ({reason}): {detail} '
+                                      f'({self.rejections.total()} rejected so far)')
 
     def ahead_of_clock(self, stamp):
         """True for a stamp [s] beyond max_stamp_lead_s of the node clock (once it runs)."""
@@ -270,20 +282,14 @@ class FastSlamNode(Node):
             return
         if self.slam is None:
             return  # the transient-local map reaches a restarted robot again with new data
-        entries = list(conversions.external_estimates(msg))
-        problems = []
-        for landmark_id, mean, covariance, _, _ in entries:
-            try:
-                self.slam.check_external_estimate(landmark_id, mean, covariance)
-            except InvalidInputError as error:
-                problems.append(error)
-        for error in problems:
+        try:
+            self.slam.check_external_estimates(*conversions.estimate_arrays(msg))
+        except InvalidInputError as error:
             self.reject('fused_' + error.reason, error)
-        if problems:
             return
         self.broker_silent = False
         self.fused_step = msg.step
-        for landmark_id, mean, covariance, count, robots in entries:
+        for landmark_id, mean, covariance, count, robots in conversions.external_estimates(msg):
             if self.robot_id not in robots or self.applied_fused_counts.get(landmark_id) == count:
                 continue
             try:

@@ -185,14 +185,28 @@ def test_check_observations_raises_as_update_would_and_changes_nothing(slam, cas
 
 
 @pytest.mark.parametrize('case', [c for c in BAD_ESTIMATES if c != 'map_full'])
-def test_check_external_estimate_raises_as_apply_would_and_changes_nothing(slam, case):
-    landmark_id, mean, cov = BAD_ESTIMATES[case]
+def test_check_external_estimates_raises_as_apply_would_and_changes_nothing(slam, case):
+    bad, good = BAD_ESTIMATES[case], (3, (2.0, 1.0), np.eye(2))
+    # One bad estimate among good ones; alone where an array could not hold it (a bool
+    # among ints becomes an int, a longer mean makes a ragged list).
+    estimates = [bad] if case in ('landmark_id_bool', 'estimate_shape_invalid') else [
+        good, bad, good]
     before = snapshot(slam)
     with pytest.raises(InvalidEstimateError) as error:
-        slam.check_external_estimate(landmark_id, mean, cov)
+        slam.check_external_estimates(*map(list, zip(*estimates)))
     assert error.value.reason == case.replace('_bool', '_not_integer')
     assert_unchanged(slam, before)
-    slam.check_external_estimate(*BAD_ESTIMATES['map_full'])  # capacity is not checked
+
+
+def test_check_external_estimates_does_not_check_the_capacity(slam):
+    slam.check_external_estimates([99, 100], [(1.0, 1.0), (2.0, 2.0)], [np.eye(2)] * 2)
+    slam.check_external_estimates([], np.empty((0, 2)), np.empty((0, 2, 2)))
+
+
+def test_landmark_ids_beyond_int64_are_out_of_range(slam):
+    with pytest.raises(InvalidEstimateError) as error:
+        slam.apply_external_estimate(2**64, (1.0, 1.0), np.eye(2))
+    assert error.value.reason == 'landmark_id_out_of_range'
 
 
 @pytest.mark.parametrize('mode', ['replace', 'information_update'])

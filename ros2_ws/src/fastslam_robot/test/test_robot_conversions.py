@@ -113,3 +113,15 @@ def test_only_unit_quaternions_are_rotations():
     for q in (Quaternion(w=0.0), Quaternion(z=1e200, w=1e200), Quaternion(z=math.nan),
               Quaternion(x=math.inf), Quaternion(z=0.7, w=0.8)):
         assert not conversions.is_unit_quaternion(q)
+
+
+def test_estimate_arrays_of_a_fused_map():
+    msg = LandmarkEstimateArray(landmarks=[
+        LandmarkEstimate(landmark_id=3, x=1.0, y=2.0, covariance=[0.1, 0.01, 0.01, 0.2]),
+        LandmarkEstimate(landmark_id=-1, x=-1.0, y=0.5, covariance=[1.0, 0.0, 0.0, 1.0])])
+    ids, means, covariances = conversions.estimate_arrays(msg)
+    np.testing.assert_array_equal(ids, [3, -1])
+    np.testing.assert_array_equal(means, [[1.0, 2.0], [-1.0, 0.5]])
+    np.testing.assert_array_equal(covariances[0], [[0.1, 0.01], [0.01, 0.2]])
+    empty = conversions.estimate_arrays(LandmarkEstimateArray())
+    assert [a.shape for a in empty] == [(0,), (0, 2), (0, 2, 2)]

@@ -7,6 +7,7 @@ matched, then publishes steps either in lockstep with the robots' status reports
 import argparse
 import collections
 import json
+import math
 import sys
 import time
 
@@ -33,7 +34,8 @@ CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 MODES = ('synchronous', 'free_running')
 PROGRESS_EVERY_FRACTION = 0.1
-LOG_THROTTLE_S = 5.0
+LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
+                      # ~2 ms a call in caller inspection: too slow for a flood of bad input)
 
 
 def descriptor(description, float_range=None, integer_range=None):
@@ -100,6 +102,7 @@ class InputFeeder(Node):
         self.steps_published = 0
         self.next_progress = PROGRESS_EVERY_FRACTION
         self.rejections = collections.Counter()  # statuses not counted, per reason
+        self.rejection_logged_at = -math.inf
 
     def value(self, name):
         return self.get_parameter(name).value
@@ -190,10 +193,13 @@ class InputFeeder(Node):
                   else self.lockstep.rejection(name, msg.step))
         if reason is not None:
             self.rejections[reason] += 1
-            self.get_logger().warning(
-                f'rejected status on /{name}/status ({reason}): robot_id {msg.robot_id!r}, '
-                f'step {msg.step}, last published {self.lockstep.step}',
-                throttle_duration_sec=LOG_THROTTLE_S)
+            now = time.monotonic()
+            if now - self.rejection_logged_at >= LOG_THROTTLE_S:
+                self.rejection_logged_at = now
+                self.get_logger().warning(
+                    f'rejected status on /{name}/status ({reason}): robot_id {msg.robot_id!r}, '
+                    f'step {msg.step}, last published {self.lockstep.step} '
+                    f'({self.rejections.total()} rejected so far)')
             return
         if self.lockstep.reported(name, msg.step):
             self.get_logger().info(f'{name} reports again (step {msg.step}): waiting for it')

@@ -333,12 +333,12 @@ class _StopSignals:
 def main(args=None) -> int:
     """Record until SIGINT or SIGTERM; return the exit status (0, or 1 on a startup error)."""
     argv = sys.argv if args is None else args
-    argparse.ArgumentParser(prog=NODE_NAME, description=__doc__,
-                            formatter_class=argparse.RawDescriptionHelpFormatter,
-                            ).parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
     # Signals are handled here, not by rclpy, which would shut the context down before
     # the messages already received are taken.
     try:
+        argparse.ArgumentParser(prog=NODE_NAME, description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                ).parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except RuntimeError as err:  # rclpy's RCLError, e.g. an unreadable --params-file
         print(f'{NODE_NAME}: error: {_rcl_reason(err)}', file=sys.stderr)

@@ -4,7 +4,7 @@ import sys
 
 from fastslam_sim.launcher import Launcher
 
-ALLOCATE_64_MB = 'import time; block = bytearray(64 * 2**20); time.sleep(0.2)'
+ALLOCATE_64_MB = 'import time; block = b"x" * (64 * 2**20); time.sleep(0.2)'  # written: resident
 
 
 def test_exit_codes_and_peak_memory_of_finished_and_stopped_processes(tmp_path):
@@ -15,8 +15,10 @@ def test_exit_codes_and_peak_memory_of_finished_and_stopped_processes(tmp_path):
     assert launcher.wait('sleeper', timeout_s=0.1) is None
     assert launcher.wait('big', timeout_s=30) == 0
     assert launcher.stop('sleeper', sig=signal.SIGTERM) == -signal.SIGTERM
+    # The big one wrote 64 MB; the interpreter's own footprint depends on the environment
+    # (35-48 MB here under the venv's re-executing interpreter), so no upper bound on it.
     assert launcher.peak_memory_kb['big'] > 64 * 1024
-    assert 0 < launcher.peak_memory_kb['sleeper'] < 64 * 1024
+    assert 0 < launcher.peak_memory_kb['sleeper'] < launcher.peak_memory_kb['big']
     assert launcher.stop('big') == 0  # already reaped: its code again
 
 

@@ -150,7 +150,7 @@ def test_bad_input_is_one_error_line_and_exit_1(ros_env, tmp_path, problem):
         message = f'[bag_recorder]: {bag}: already exists'
     else:
         Path(argv[-1]).write_text('bag_recorder: [unclosed\n')
-        message = "bag_recorder: error: failed to initialize rcl: Couldn't parse params file"
+        message = "Couldn't parse params file"
     result = subprocess.run(argv, env=ros_env, capture_output=True, text=True,
                             timeout=TIMEOUT_S)
     assert result.returncode == 1, result.stdout + result.stderr

@@ -12,7 +12,8 @@ import pytest
 import yaml
 
 from fastslam_sim.core.scenario import (
-    ScenarioError, load_scenario, shipped_scenario_names, shipped_scenario_path)
+    SOURCE_SCENARIO_DIR, ScenarioError, load_scenario, shipped_scenario_dir,
+    shipped_scenario_names, shipped_scenario_path)
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ('eight_robots', 'four_robots', 'paper_single_robot', 'paper_two_robots',
@@ -99,8 +100,9 @@ def test_shipped_path_falls_back_to_source_tree(monkeypatch):
     def not_found(package):
         raise KeyError(package)  # ament_index_python's PackageNotFoundError is a KeyError
     _fake_ament(monkeypatch, not_found)
-    assert shipped_scenario_path('paper_two_robots') == \
-        PACKAGE_ROOT / 'scenarios' / 'paper_two_robots.yaml'
+    # The scenarios folder next to the imported package (test_core_imports_without_ros
+    # runs it from the source tree, where the files are; an installed copy has them in share/).
+    assert shipped_scenario_dir() == SOURCE_SCENARIO_DIR
 
 
 def test_core_imports_without_ros():

@@ -9,6 +9,7 @@ Topics (QoS in README):
        ~/status (fastslam_msgs/BrokerStatus)
 """
 import argparse
+import math
 import sys
 import time
 
@@ -26,10 +27,14 @@ from .core import FUSION_STRATEGIES, BrokerConfig, LandmarkBroker
 
 STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+# Latest state, published every step, for late joiners (viewers, a restarted robot).
+# The history holds the samples the reliable protocol still has to deliver: with a
+# depth of 1 a recorder lagging by one step under load lost messages.
+LATCHED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST)
-LOG_THROTTLE_S = 5.0
+LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
+                      # ~2 ms a call in caller inspection: too slow for a flood of bad input)
 
 
 def _descriptor(description, float_range=None):
@@ -88,6 +93,7 @@ class LandmarkBrokerNode(Node):
         self.absent_robots = set()    # missed a synchronous step; not waited for until heard
         self.changed = False          # free-running: reports since the last publication
         self.estimates_received = 0
+        self.rejection_logged_at = -math.inf
         self.fusions = 0
         self.fused_count = 0
 
@@ -114,11 +120,13 @@ class LandmarkBrokerNode(Node):
         stamp = conversions.stamp_to_seconds(msg.header.stamp)
         result = self.broker.receive(msg.source, msg.step, stamp, self.now_s(),
                                      *conversions.estimate_arrays(msg))
-        if result.rejected_reasons:
+        now = time.monotonic()
+        if result.rejected_reasons and now - self.rejection_logged_at >= LOG_THROTTLE_S:
+            self.rejection_logged_at = now
             self.get_logger().warning(
                 f'rejected from {msg.source!r} step {msg.step}: '
-                f'{", ".join(sorted(set(result.rejected_reasons)))}',
-                throttle_duration_sec=LOG_THROTTLE_S)
+                f'{", ".join(sorted(set(result.rejected_reasons)))} '
+                f'({sum(self.broker.rejection_counts.values())} rejected so far)')
         if not result.message_accepted:
             return
         self.estimates_received += result.accepted

@@ -31,6 +31,7 @@ from .models import (MAX_ABS_COORDINATE_M, covariance_problem, lower_cholesky_2x
 from .resampling import effective_sample_size, RESAMPLER_FUNCTIONS
 
 INITIAL_LANDMARK_CAPACITY = 16
+INT64_MIN, INT64_MAX = int(np.iinfo(np.int64).min), int(np.iinfo(np.int64).max)
 LOG_TWO_PI = math.log(2.0 * math.pi)
 
 
@@ -546,23 +547,51 @@ class FastSlam:
             self._covs[:, slot] = cov
         self._seen[:, slot] = True
 
-    def check_external_estimate(self, landmark_id, mean, cov):
-        """Raise as :meth:`apply_external_estimate` would for these values, changing nothing.
+    def check_external_estimates(self, landmark_ids, means, covariances):
+        """Raise if any of several external estimates is invalid, changing nothing.
 
-        The map's capacity (``map_full``) is not checked: it depends on which estimates
-        are applied.
+        The checks of :meth:`apply_external_estimate`, vectorised (e.g. over a fused map
+        before applying any of it), except the map's capacity (``map_full``), which
+        depends on which estimates are applied.
 
         Parameters
         ----------
-        landmark_id, mean, cov
-            As for :meth:`apply_external_estimate`.
+        landmark_ids : array_like of int, shape (K,)
+        means : array_like, shape (K, 2)
+            [m], world frame.
+        covariances : array_like, shape (K, 2, 2)
+            [m^2].
 
         Raises
         ------
         InvalidEstimateError
-            Any reason of :meth:`apply_external_estimate` but ``map_full``.
+            The first reason of :meth:`apply_external_estimate` but ``map_full`` that any
+            of the estimates fails.
         """
-        self._checked_estimate(landmark_id, mean, cov)
+        ids = np.asarray(landmark_ids)
+        means = np.asarray(means, dtype=float)
+        covariances = np.asarray(covariances, dtype=float)
+        if ids.size and ids.dtype.kind not in 'iu':
+            raise InvalidEstimateError('landmark_id_not_integer', f'ids of dtype {ids.dtype}')
+        count = len(ids) if ids.ndim == 1 else -1
+        if means.shape != (count, 2) or covariances.shape != (count, 2, 2):
+            raise InvalidEstimateError(
+                'estimate_shape_invalid',
+                f'ids {ids.shape}, means {means.shape}, covariances {covariances.shape}')
+        if (ids < 0).any():
+            raise InvalidEstimateError('landmark_id_negative', f'ids {ids[ids < 0]}')
+        if (ids > self._config.max_landmark_id).any():
+            raise InvalidEstimateError(
+                'landmark_id_out_of_range', f'ids {ids[ids > self._config.max_landmark_id]} '
+                f'above max_landmark_id={self._config.max_landmark_id}')
+        if not np.isfinite(means).all():
+            raise InvalidEstimateError('estimate_non_finite', f'means {means.tolist()}')
+        if (np.abs(means) > MAX_ABS_COORDINATE_M).any():
+            raise InvalidEstimateError('estimate_out_of_range',
+                                       f'a mean beyond {MAX_ABS_COORDINATE_M} m')
+        problem = covariance_problem(covariances)
+        if problem is not None:
+            raise InvalidEstimateError(problem, f'ids {ids.tolist()}')
 
     # -- internals ---------------------------------------------------------------------
 
@@ -632,24 +661,12 @@ class FastSlam:
                 landmark_id, (int, np.integer)):
             raise InvalidEstimateError('landmark_id_not_integer', f'got {landmark_id!r}')
         landmark_id = int(landmark_id)
-        if landmark_id < 0:
-            raise InvalidEstimateError('landmark_id_negative', f'got {landmark_id}')
-        if landmark_id > self._config.max_landmark_id:
-            raise InvalidEstimateError('landmark_id_out_of_range', f'got {landmark_id} above '
-                                       f'max_landmark_id={self._config.max_landmark_id}')
+        if not INT64_MIN <= landmark_id <= INT64_MAX:
+            raise InvalidEstimateError('landmark_id_out_of_range', f'got {landmark_id}')
         mean = np.asarray(mean, dtype=float)
         cov = np.asarray(cov, dtype=float)
-        if mean.shape != (2,) or cov.shape != (2, 2):
-            raise InvalidEstimateError('estimate_shape_invalid',
-                                       f'mean {mean.shape}, cov {cov.shape}')
-        if not np.isfinite(mean).all():
-            raise InvalidEstimateError('estimate_non_finite', f'mean {mean}')
-        if np.abs(mean).max() > MAX_ABS_COORDINATE_M:
-            raise InvalidEstimateError('estimate_out_of_range',
-                                       f'mean {mean} beyond {MAX_ABS_COORDINATE_M} m')
-        problem = covariance_problem(cov)
-        if problem is not None:
-            raise InvalidEstimateError(problem, f'landmark {landmark_id}: {cov.tolist()}')
+        self.check_external_estimates(np.array([landmark_id]), mean[np.newaxis],
+                                      cov[np.newaxis])
         return landmark_id, mean, 0.5 * (cov + cov.T)
 
     def _slot_for(self, landmark_id):
