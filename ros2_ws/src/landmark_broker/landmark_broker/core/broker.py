@@ -365,20 +365,8 @@ class LandmarkBroker:
                          if not self._is_stale(robot, now_s))
 
     def stale_robots(self, now_s):
-        """Robots heard from whose last accepted stamp is beyond the staleness timeout.
-
-        Parameters
-        ----------
-        now_s : float
-            Current time [s].
-
-        Returns
-        -------
-        frozenset of str
-            Robot ids (sort them for display).
-        """
-        return frozenset(robot_id for robot_id, robot in self._robots.items()
-                         if self._is_stale(robot, now_s))
+        """Robots heard from that are not :meth:`live_robots` at ``now_s`` (frozenset of str)."""
+        return frozenset(self._robots) - self.live_robots(now_s)
 
     def pending_robots(self, step, now_s):
         """Robots a synchronous run still waits for before fusing ``step``.
