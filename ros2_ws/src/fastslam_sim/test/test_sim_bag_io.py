@@ -63,6 +63,12 @@ def landmark_map():
         LandmarkEstimate(landmark_id=4, x=1.5, y=-2.0, covariance=[0.5, 0.1, 0.1, 0.25])])
 
 
+# Serialised once: rclpy leaves CDR alignment padding uninitialised, so two serialisations
+# of one message can differ in their padding bytes.
+MAP_CDR = serialize_message(landmark_map())
+STATUS_CDR = [serialize_message(status(i)) for i in range(COUNT)]
+
+
 @pytest.fixture(scope='module')
 def typestore():
     return typestore_with_workspace_types()
@@ -81,9 +87,9 @@ def written_bag(tmp_path, typestore):
               BagTopic(MAP, 'fastslam_msgs/msg/LandmarkEstimateArray', (LATCHED_QOS,)),
               BagTopic(EMPTY, 'std_msgs/msg/Bool', (VOLATILE_QOS,))]
     with BagWriter(bag, topics, typestore=typestore, chunk_size_bytes=CHUNK_SIZE_BYTES) as out:
-        out.write(MAP, 1, serialize_message(landmark_map()))
+        out.write(MAP, 1, MAP_CDR)
         for i in range(COUNT):
-            out.write(STATUS, 10 + 2 * i, serialize_message(status(i)))
+            out.write(STATUS, 10 + 2 * i, STATUS_CDR[i])
             out.write(ODOM, 11 + 2 * i, serialize_message(odometry(i)))
         assert out.message_counts == {STATUS: COUNT, ODOM: COUNT, MAP: 1, EMPTY: 0}
     return bag
@@ -138,8 +144,8 @@ def test_bag_reads_back_with_rosbags(written_bag):
     assert [msg.pose.pose.position.x for _, _, _, msg in odometries] == list(map(float,
                                                                                 range(COUNT)))
     raw = list(read_raw_messages(written_bag, [STATUS, MAP], decode=lambda topic: topic == MAP))
-    assert raw[0][2] == serialize_message(landmark_map()) and raw[0][3].source == 'broker'
-    assert raw[1][2] == serialize_message(status(0)) and raw[1][3] is None
+    assert raw[0][2] == MAP_CDR and raw[0][3].source == 'broker'
+    assert raw[1][2] == STATUS_CDR[0] and raw[1][3] is None
 
     with AnyReader([written_bag]) as reader:  # checks each stored hash against its definition
         connections = {connection.topic: connection for connection in reader.connections}
