@@ -5,16 +5,23 @@ signalling the whole group: ``ros2 run`` and wrapper scripts do not forward sign
 A command prefix per process name runs a node elsewhere or otherwise, e.g.
 ``ip netns exec robot1`` (another network namespace) or ``taskset -c 1``: the prefix
 must exec the command (as ``ip netns exec``, ``nice``, ``taskset`` and ``env`` do), so
-that signalling the group reaches the node. Processes are reaped with ``os.wait4``,
-which also gives each one's peak memory.
+that signalling the group reaches the node.
+
+Peak memory is each process's ``VmHWM`` (peak resident set size since its exec), sampled
+from ``/proc/<pid>/status`` by a background thread. ``ru_maxrss`` of ``os.wait4`` would
+not do: Linux carries the parent's peak across fork and exec into it, so every child of
+a large process (a test session, a runner holding a bag) would report the parent's.
 """
 import os
 import signal
 import subprocess
+import threading
 import time
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+MEMORY_SAMPLE_PERIOD_S = 0.05
 
 
 def executable(package, name):
@@ -50,7 +57,9 @@ class Launcher:
         self.prefixes = {name: [str(a) for a in prefix]
                          for name, prefix in (prefixes or {}).items()}
         self.processes = {}
-        self.peak_memory_kb = {}  # name -> peak resident set size [KiB] of an exited process
+        self.peak_memory_kb = {}  # name -> peak resident set size [KiB] seen so far
+        self._sampler = None  # the thread sampling peak memory while anything runs
+        self._sampler_lock = threading.Lock()
 
     def command(self, name, argv):
         """The command line that :meth:`start` runs for process ``name``."""
@@ -65,7 +74,26 @@ class Launcher:
                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                        start_new_session=True)
         self.processes[name] = process
+        with self._sampler_lock:
+            if self._sampler is None:
+                self._sampler = threading.Thread(target=self._sample_memory, daemon=True)
+                self._sampler.start()
         return process
+
+    def _sample_memory(self):
+        """Keep each running process's VmHWM in :attr:`peak_memory_kb` while any runs."""
+        while True:
+            running = False
+            for name, process in list(self.processes.items()):
+                peak = peak_resident_kb(process.pid) if process.returncode is None else None
+                if peak is not None:
+                    running = True
+                    self.peak_memory_kb[name] = max(peak, self.peak_memory_kb.get(name, 0))
+            with self._sampler_lock:
+                if not running:
+                    self._sampler = None
+                    return
+            time.sleep(MEMORY_SAMPLE_PERIOD_S)
 
     def log_path(self, name):
         return self.log_dir / f'{name}.log'
@@ -80,7 +108,7 @@ class Launcher:
         return self.wait(name, timeout_s=0.0)
 
     def wait(self, name, timeout_s=None):
-        """Wait for a process to exit and reap it, keeping its peak memory.
+        """Wait for a process to exit and reap it.
 
         Parameters
         ----------
@@ -92,25 +120,12 @@ class Launcher:
         Returns
         -------
         int or None
-            The exit code (negative: the signal that ended it), None on timeout. Its peak
-            resident set size (``ru_maxrss`` of ``os.wait4``) goes to
-            :attr:`peak_memory_kb`, unless something else reaped it first.
+            The exit code (negative: the signal that ended it), None on timeout.
         """
-        process = self.processes[name]
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        while process.returncode is None:
-            try:
-                pid, status, usage = os.wait4(process.pid, os.WNOHANG)
-            except ChildProcessError:  # reaped by a direct Popen.wait() or poll()
-                return process.wait()
-            if pid:
-                process.returncode = os.waitstatus_to_exitcode(status)
-                self.peak_memory_kb[name] = usage.ru_maxrss
-            elif deadline is not None and time.monotonic() >= deadline:
-                return None
-            else:
-                time.sleep(0.02)
-        return process.returncode
+        try:
+            return self.processes[name].wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
 
     @staticmethod
     def signal_group(process, sig):
@@ -133,3 +148,15 @@ class Launcher:
     def stop_all(self, timeout_s=10.0):
         for name in reversed(list(self.processes)):
             self.stop(name, timeout_s)
+
+
+def peak_resident_kb(pid):
+    """VmHWM [KiB] of a running process; None once it has exited (or has no memory map)."""
+    try:
+        with open(f'/proc/{pid}/status') as status:
+            for line in status:
+                if line.startswith('VmHWM:'):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return None
