@@ -50,4 +50,6 @@
     base_frame: ""                       # frame observations must be in; empty: <robot_id>/base_link
     max_prediction_interval_s: 0.5       # predict on odometry alone once it is this far ahead of the
                                          # last observation; 0: only at observations
+    required_output_subscribers: 0       # hold the first step until every output has this many
+                                         # matched subscribers (1: a recorder must see step 0)
     visualization_every_n_steps: 10      # particles, path and markers every n-th step

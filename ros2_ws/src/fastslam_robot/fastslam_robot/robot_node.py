@@ -128,6 +128,10 @@ def _parameter_table(defaults: FastSlamConfig):
         ('max_prediction_interval_s', 0.5, _descriptor(
             'Predict on odometry alone once it is this far [s] ahead of the last observation; '
             '0 never', float_range=(0.0, 3600.0))),
+        ('required_output_subscribers', 0, _descriptor(
+            'Hold the first step until every output topic has this many matched subscribers '
+            '(1 for a recorder that must see every step); 0: do not wait',
+            integer_range=(0, 100))),
         ('visualization_every_n_steps', 10, _descriptor(
             'Publish particles, path and markers every n-th step (they cost more to send than '
             'the filter step itself)', integer_range=(1, 1000000))),
@@ -163,6 +167,9 @@ class FastSlamNode(Node):
         self.max_stamp_lead_s = value('max_stamp_lead_s')
         self.visualization_every = value('visualization_every_n_steps')
         self.fused_topic = value('fused_topic')
+        self.required_output_subscribers = value('required_output_subscribers')
+        self.outputs_matched = self.required_output_subscribers == 0
+        self.held_for_outputs = False
 
         self.slam = None  # built at the first odometry sample, which fixes the start
         self.odometry = OdometryTrack(config.max_step_distance_m, config.max_step_rotation_rad)
@@ -201,7 +208,7 @@ class FastSlamNode(Node):
         self.create_subscription(LandmarkObservationArray, 'landmark_observations',
                                  self.on_observations, STREAM_QOS)
         # Wall-time timeouts need a steady clock: simulated time stands still while waiting.
-        self.create_timer(0.05, self.check_broker_wait, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(0.05, self.check_holds, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'{self.robot_id}: {config.num_particles} particles, resampling={config.resampling}, '
             f'fusion={"on (" + config.external_estimate_mode + ")" if self.fusion_enabled else "off"}'
@@ -313,9 +320,31 @@ class FastSlamNode(Node):
         return (self.estimates_pub.get_subscription_count() > 0
                 and self.count_publishers(self.fused_topic) > 0)
 
+    def output_publishers(self):
+        return [self.pose_pub, self.path_pub, self.particles_pub, self.map_pub,
+                self.markers_pub, self.status_pub] + [self.estimates_pub] * self.fusion_enabled
+
+    def check_outputs_matched(self):
+        """True once every output has its required subscribers (checked until it holds).
+
+        A subscriber that has discovered this node's writers may not yet be known to them:
+        what is published in between is not delivered to it, so the wait is on this side.
+        """
+        if not self.outputs_matched:
+            self.outputs_matched = all(
+                publisher.get_subscription_count() >= self.required_output_subscribers
+                for publisher in self.output_publishers())
+            self.held_for_outputs = not self.outputs_matched
+            if self.held_for_outputs:
+                self.get_logger().info(
+                    f'waiting for {self.required_output_subscribers} subscriber(s) on every '
+                    'output before the first step', throttle_duration_sec=LOG_THROTTLE_S)
+        return self.outputs_matched
+
     def process(self):
         """Run the filter over every observation set the odometry now reaches."""
-        while self.slam is not None and self.awaiting_fused_step is None:
+        while (self.slam is not None and self.awaiting_fused_step is None
+               and self.check_outputs_matched()):
             if self.pending and self.odometry.covers(self.pending[0][0]):
                 if self.pending[0][0] < self.odometry.cursor_time:
                     stamp, step, _ = self.pending.pop(0)
@@ -359,6 +388,11 @@ class FastSlamNode(Node):
             self.awaiting_fused_step, self.awaiting_since = step, time.monotonic()
         else:
             self.finish_step()
+
+    def check_holds(self):
+        if self.held_for_outputs:
+            self.process()
+        self.check_broker_wait()
 
     def check_broker_wait(self):
         if self.awaiting_since is None:

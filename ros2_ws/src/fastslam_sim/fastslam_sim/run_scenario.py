@@ -269,6 +269,7 @@ class RunPlan:
             'fusion_mode': self.fusion_mode,
             'wait_for_fusion': self.fusion != 'none' and self.options.mode == 'synchronous',
             'fusion_wait_timeout_s': self.options.sync_timeout_s * 2 / 3,
+            'required_output_subscribers': 1,  # the recorder sees every step
         })
         return parameters
 
@@ -276,7 +277,7 @@ class RunPlan:
         return {'use_sim_time': True, 'strategy': self.fusion,
                 'synchronous': self.options.mode == 'synchronous',
                 'sync_wait_timeout_s': self.options.sync_timeout_s / 3,
-                'allowed_robots': ','.join(self.robots)}
+                'allowed_robots': ','.join(self.robots), 'required_output_subscribers': 1}
 
 
 def parameter_arguments(parameters):

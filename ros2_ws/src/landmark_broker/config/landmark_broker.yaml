@@ -17,3 +17,5 @@
     estimates_topic: "/fleet/landmark_estimates"   # robots' reports in
     fused_topic: "/fleet/fused_landmarks"          # fused map out (reliable, transient local)
     map_frame: "map"
+    required_output_subscribers: 0      # listen to the robots only once the fused map and status have
+                                        # this many matched subscribers (1: a recorder); 0: at once

@@ -15,7 +15,7 @@ import time
 
 import rclpy
 from fastslam_msgs.msg import BrokerStatus, LandmarkEstimateArray
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -37,11 +37,14 @@ LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throt
                       # ~2 ms a call in caller inspection: too slow for a flood of bad input)
 
 
-def _descriptor(description, float_range=None):
+def _descriptor(description, float_range=None, integer_range=None):
     descriptor = ParameterDescriptor(description=description, read_only=True)
     if float_range:
         descriptor.floating_point_range = [FloatingPointRange(
             from_value=float(float_range[0]), to_value=float(float_range[1]))]
+    if integer_range:
+        descriptor.integer_range = [IntegerRange(
+            from_value=integer_range[0], to_value=integer_range[1])]
     return descriptor
 
 
@@ -64,6 +67,10 @@ PARAMETERS = [
     ('estimates_topic', '/fleet/landmark_estimates', _descriptor('Robots\' reports')),
     ('fused_topic', '/fleet/fused_landmarks', _descriptor('Fused map out')),
     ('map_frame', 'map', _descriptor('World frame of the estimates')),
+    ('required_output_subscribers', 0, _descriptor(
+        'Subscribe to the robots only once the fused map and status topics have this many '
+        'matched subscribers (1: a recorder that must see every fusion); 0: at once',
+        integer_range=(0, 100))),
 ]
 
 
@@ -100,8 +107,15 @@ class LandmarkBrokerNode(Node):
         self.fused_pub = self.create_publisher(LandmarkEstimateArray, value('fused_topic'),
                                                LATCHED_QOS)
         self.status_pub = self.create_publisher(BrokerStatus, '~/status', STREAM_QOS)
-        self.create_subscription(LandmarkEstimateArray, value('estimates_topic'),
-                                 self.on_estimates, STREAM_QOS)
+        # A subscriber that has discovered these writers may not yet be known to them, and
+        # misses what is published in between: robots (synchronous ones wait for this
+        # subscription) are heard only once the outputs are matched on this side.
+        self.estimates_topic = value('estimates_topic')
+        self.required_output_subscribers = value('required_output_subscribers')
+        self.matching_timer = self.create_timer(
+            0.02, self.subscribe_when_outputs_matched,
+            clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.subscribe_when_outputs_matched()
         if self.synchronous:
             # Wall-time timeouts need a steady clock: simulated time stands still while waiting.
             self.create_timer(0.05, self.check_sync_wait,
@@ -112,6 +126,17 @@ class LandmarkBrokerNode(Node):
         self.get_logger().info(
             f'strategy={self.strategy}, {"synchronous" if self.synchronous else "free-running"}, '
             f'robots={",".join(allowed) or "any"}')
+
+    def subscribe_when_outputs_matched(self):
+        if min(self.fused_pub.get_subscription_count(),
+               self.status_pub.get_subscription_count()) < self.required_output_subscribers:
+            self.get_logger().info(
+                f'waiting for {self.required_output_subscribers} subscriber(s) on the fused map '
+                'and status before listening to the robots', throttle_duration_sec=LOG_THROTTLE_S)
+            return
+        self.destroy_timer(self.matching_timer)
+        self.create_subscription(LandmarkEstimateArray, self.estimates_topic, self.on_estimates,
+                                 STREAM_QOS)
 
     def now_s(self):
         return self.get_clock().now().nanoseconds * 1e-9
