@@ -6,13 +6,14 @@
     scenario: "paper_two_robots"        # shipped scenario (share/fastslam_sim/scenarios) or a YAML path
     seed: -1                            # run seed; -1: the scenario's
     start_time_s: 1.0                   # simulated time [s] of the start poses
-    mode: "synchronous"                 # synchronous: step k+1 after every robot reported step k |
-                                        # free_running: at rate_hz, waiting for nobody
+    mode: "synchronous"                 # synchronous: step k+n only after every robot reported step k
+                                        # (n = max_steps_ahead) | free_running: at rate_hz, waiting for nobody
     rate_hz: 0.0                        # free-running steps per second; 0: 1 / the scenario's step period
     required_subscribers: 1             # subscribers each robot's odom and observations need before step 0
     required_observers: 0               # subscribers ground_truth and /clock need before step 0 (a recorder)
     ready_topic: ""                     # std_msgs/Bool (latched) that must be true before step 0; "": none
     startup_timeout_s: 60.0             # give up when the nodes are not there after this long [s]
+    max_steps_ahead: 2                  # synchronous: steps out but not yet reported by every robot (1: strict)
     sync_timeout_s: 5.0                 # synchronous: go on without a robot silent for this long [s]
     map_frame: "map"
     timing_file: ""                     # if set, a JSON file with the run's stepping time at the end

@@ -2,7 +2,8 @@
 
 It owns the per-robot input publishers, waits until the robots (and a recorder) are
 matched, then publishes steps either in lockstep with the robots' status reports
-(synchronous) or at a fixed rate (free-running), and exits after the last step.
+(synchronous: at most ``max_steps_ahead`` steps not yet reported by every robot) or at a
+fixed rate (free-running), and exits after the last step.
 """
 import argparse
 import collections
@@ -66,6 +67,10 @@ FEEDER_PARAMETERS = [
     ('startup_timeout_s', 60.0, descriptor(
         'Wall time to wait for the robots and subscribers before giving up',
         float_range=(0.0, 3600.0))),
+    ('max_steps_ahead', 2, descriptor(
+        'Synchronous mode: steps published but not yet reported by every robot, at most; 1 is '
+        'strict lockstep, 2 lets a step\'s input wait in the robots\' queues while they finish '
+        'the one before (each robot still runs every step in order)', integer_range=(1, 1000))),
     ('sync_timeout_s', 5.0, descriptor(
         'Synchronous mode: wall time to wait for a robot\'s status before going on without it',
         float_range=(0.0, 3600.0))),
@@ -112,7 +117,8 @@ class InputFeeder(Node):
         self.robots = list(robots)
         self.step_period_s = step_period_s
         self.total_steps = total_steps
-        self.lockstep = Lockstep(self.robots, self.value('sync_timeout_s'))
+        self.lockstep = Lockstep(self.robots, self.value('sync_timeout_s'),
+                                 self.value('max_steps_ahead'))
         self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
         self.map_pub = self.create_publisher(LandmarkEstimateArray, '/landmarks/ground_truth',
                                              LATCHED_QOS)
@@ -163,7 +169,7 @@ class InputFeeder(Node):
         self.publish_start()
         if self.mode == 'synchronous':
             self.create_timer(0.05, self.check_sync_timeout)
-            self.step()
+            self.advance()
         else:
             rate_hz = self.value('rate_hz') or 1.0 / self.step_period_s
             self.create_timer(1.0 / rate_hz, self.step)
@@ -178,7 +184,7 @@ class InputFeeder(Node):
             return
         if self.steps_published >= self.total_steps:
             if self.lockstep.awaited() and not self.lockstep.overdue(time.monotonic()):
-                return  # free-running: let the robots finish the last step
+                return  # let the robots finish the last step
             self.write_timing()
             self.finish(success=True)
         self.lockstep.published(self.publish_next_step(), time.monotonic())
@@ -187,6 +193,14 @@ class InputFeeder(Node):
             self.next_progress += PROGRESS_EVERY_FRACTION
             self.get_logger().info(f'progress: step {self.steps_published}/{self.total_steps} '
                                    f'({time.monotonic() - self.started_at:.1f} s)')
+
+    def advance(self):
+        """Synchronous mode: publish while the window allows; finish after the last step."""
+        while (not self.finished and self.steps_published < self.total_steps
+               and self.lockstep.can_publish()):
+            self.step()
+        if self.steps_published >= self.total_steps:
+            self.step()
 
     def on_status(self, name, msg):
         reason = ('status_wrong_robot' if msg.robot_id != name
@@ -203,16 +217,16 @@ class InputFeeder(Node):
             return
         if self.lockstep.reported(name, msg.step):
             self.get_logger().info(f'{name} reports again (step {msg.step}): waiting for it')
-        if self.running and self.mode == 'synchronous' and not self.lockstep.awaited():
-            self.step()
+        if self.running and self.mode == 'synchronous':
+            self.advance()
 
     def check_sync_timeout(self):
         late = self.lockstep.overdue(time.monotonic())
-        if late and not self.finished:
+        if late:
             self.get_logger().warning(
                 f'no status from {", ".join(late)} within {self.lockstep.timeout_s} s at step '
                 f'{self.lockstep.step}: going on without them until they report again')
-            self.step()
+        self.advance()
 
     def write_timing(self):
         now = time.monotonic()
