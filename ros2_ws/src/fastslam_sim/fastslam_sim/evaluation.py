@@ -175,6 +175,9 @@ def wrap_angle(angle):
     return (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+MIN_EIGENVALUE_RATIO = 1e-12
+
+
 def nees(errors, covariances):
     """Normalised estimation error squared e^T P^-1 e of each error.
 
@@ -182,7 +185,9 @@ def nees(errors, covariances):
     ----------
     errors : numpy.ndarray, shape (..., D)
     covariances : numpy.ndarray, shape (..., D, D)
-        Symmetric; NEES is NaN where one is not positive definite or not finite.
+        Symmetric; NEES is NaN where one is not finite or not numerically positive
+        definite (smallest eigenvalue at most ``MIN_EIGENVALUE_RATIO`` of the largest: a
+        pose covariance collapsed onto one particle cannot be inverted meaningfully).
 
     Returns
     -------
@@ -192,7 +197,8 @@ def nees(errors, covariances):
     covariances = np.asarray(covariances, dtype=np.float64)
     result = np.full(errors.shape[:-1], np.nan)
     usable = np.isfinite(errors).all(-1) & np.isfinite(covariances).all((-2, -1))
-    usable[usable] = np.linalg.eigvalsh(covariances[usable]).min(-1) > 0.0
+    eigenvalues = np.linalg.eigvalsh(covariances[usable])
+    usable[usable] = eigenvalues[..., 0] > MIN_EIGENVALUE_RATIO * eigenvalues[..., -1]
     solved = np.linalg.solve(covariances[usable], errors[usable][..., None])[..., 0]
     result[usable] = np.einsum('...i,...i->...', errors[usable], solved)
     return result

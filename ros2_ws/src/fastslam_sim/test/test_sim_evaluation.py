@@ -305,3 +305,11 @@ def test_a_truncated_bag_exits_non_zero_without_traceback(reference_bag, tmp_pat
     assert result.returncode == 1
     assert str(run_dir) in result.stderr and 'Traceback' not in result.stderr
     assert result.stdout == ''
+
+
+def test_nees_is_nan_for_a_collapsed_covariance_instead_of_failing():
+    # A pose covariance of particles that are all copies of one (seen on MRCLAM Dataset 7):
+    # positive eigenvalues of 1e-48 to 1e-22, numerically singular.
+    collapsed = np.diag([1e-22, 1e-35, 1e-48])
+    values = evaluation.nees(np.ones((2, 3)), np.stack([collapsed, np.eye(3)]))
+    assert np.isnan(values[0]) and values[1] == pytest.approx(3.0)
