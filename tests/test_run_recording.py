@@ -39,6 +39,9 @@ def test_run_folder_is_a_rosbag2_mcap_bag_with_its_record(recorded):
         names = {schema.name for schema in summary.schemas.values()}
         assert 'fastslam_msgs/msg/LandmarkEstimateArray' in names
         assert sum(summary.statistics.channel_message_counts.values()) == metadata['message_count']
+        # Logged in simulated time, which starts at 1 s; nothing at 0 (before the clock ran).
+        statistics = summary.statistics
+        assert 1e9 <= statistics.message_start_time <= statistics.message_end_time <= 52e9
     run_record = yaml.safe_load((run / 'run.yaml').read_text())
     assert run_record['scenario'] == 'paper_two_robots' and run_record['seed'] == 11
     assert run_record['robot_parameters']['robot1']['num_particles'] == 100

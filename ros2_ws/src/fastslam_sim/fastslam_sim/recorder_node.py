@@ -18,7 +18,7 @@ Each topic is subscribed with its CDR bytes (no deserialisation), reliable, keep
 burst is never dropped on this side); latched topics transient local, the others volatile
 (a transient-local subscription would not match a volatile publisher). Every message is
 written as it arrives, with the node clock as log time (simulated time under
-``use_sim_time``). The bag (:mod:`fastslam_sim.bag_io`) marks latched topics as offered
+``use_sim_time``; what arrives before the first ``/clock`` is logged at its first value). The bag (:mod:`fastslam_sim.bag_io`) marks latched topics as offered
 transient local, so ``ros2 bag play`` republishes them latched.
 
 Once every topic has a matched publisher, the node publishes True once on ``ready_topic``
@@ -192,6 +192,7 @@ class BagRecorder(Node):
         latched = {self._resolved(topic) for topic in config.latched_topics}
         ready_topic = self._resolved(config.ready_topic)
         classes = {topic: message_class(msgtype, topic) for topic, msgtype in topic_types.items()}
+        self._before_clock = []  # (topic, CDR bytes) received before simulated time started
         self.writer = BagWriter(
             config.output,
             [BagTopic(topic, msgtype, (LATCHED_QOS if topic in latched else VOLATILE_QOS,))
@@ -240,6 +241,7 @@ class BagRecorder(Node):
 
     def close_bag(self) -> None:
         """Finalise the bag and log what it holds."""
+        self._write_before_clock(0)  # the simulated clock never started
         self.writer.close()
         counts = self.writer.message_counts
         lines = ''.join(f'\n  {topic}: {count}' for topic, count in counts.items())
@@ -284,11 +286,22 @@ class BagRecorder(Node):
                                 from_value=1024, to_value=256 * 2**20, step=1)]))
 
     def _recorder_of(self, topic: str):
-        write, now = self.writer.write, self.get_clock().now
+        write, now, before_clock = self.writer.write, self.get_clock().now, self._before_clock
 
         def record(data: bytes) -> None:
-            write(topic, now().nanoseconds, data)
+            log_time = now().nanoseconds
+            if log_time == 0:  # simulated time has not started: held for its first value
+                before_clock.append((topic, data))
+                return
+            if before_clock:
+                self._write_before_clock(log_time)
+            write(topic, log_time, data)
         return record
+
+    def _write_before_clock(self, log_time: int) -> None:
+        for topic, data in self._before_clock:
+            self.writer.write(topic, log_time, data)
+        self._before_clock.clear()
 
     def _incompatible_qos_logger_of(self, topic: str, latched: bool):
         durability = 'transient local' if latched else 'volatile'
