@@ -23,6 +23,7 @@ from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
@@ -50,6 +51,7 @@ FUSED_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 VIEW_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 
+SPIN_TIMEOUT_S = 1.0
 LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
                       # ~2 ms a call in caller inspection: too slow for a flood of bad input)
 MAX_PENDING_OBSERVATIONS = 1000
@@ -472,11 +474,18 @@ def main(args=None):
     ).parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
     rclpy.init(args=argv)
     node = FastSlamNode()
+    # The EventsExecutor costs far less per callback than the default executor (a
+    # synchronous paper_two_robots run: 111 -> 130 steps/s); only spin_once with a
+    # timeout is used, as its spin_until_future_complete can hang in this rclpy.
+    executor = EventsExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
 
