@@ -7,12 +7,18 @@
 For each scenario, one recorded run through run_scenario; prints one line per scenario:
 
     fusion_loop scenario=S robots=R particles=N steps_per_s=X round_trip_ms_median=M
-                round_trip_ms_p99=P load_average=L
+                round_trip_ms_p99=P steps_missed=D load_average=L
+    peak_memory_mb feeder=F recorder=C landmark_broker=B robot1=R1 ...
 
 steps_per_s counts the stepping only (first step to the robots' last report, without the
 start-up discovery); the round trip is each robot's own measurement, per step, from
 publishing its estimates to applying the broker's answer (RobotStatus.fusion_round_trip_ms).
+steps_missed counts, over all robots, the steps of the run that a robot did not report as
+processed (its RobotStatus); synchronous runs must give 0. Peak memory is each process's
+peak resident set size (the launcher's sampled VmHWM, in the run's run.yaml).
 load_average is the machine's 1-minute load when the run ended (other work slows it).
+
+The load test of the reliability issue: --scenarios eight_robots --particles 500.
 """
 import argparse
 import os
@@ -45,14 +51,19 @@ def main():
                            stdout=subprocess.DEVNULL)
             record = yaml.safe_load((out / 'run.yaml').read_text())
             topics = [f'/{robot}/status' for robot in record['robots']]
-            round_trips = np.array([m.fusion_round_trip_ms for _, _, _, m
-                                    in read_messages(out, topics) if m.fusion_round_trip_ms > 0])
+            statuses = [m for _, _, _, m in read_messages(out, topics)]
+            round_trips = np.array([m.fusion_round_trip_ms for m in statuses
+                                    if m.fusion_round_trip_ms > 0])
+            reported = {(m.robot_id, m.step) for m in statuses}
+            missed = len(record['robots']) * record['steps'] - len(reported)
             print(f'fusion_loop scenario={scenario} robots={len(record["robots"])} '
                   f'particles={args.particles} '
                   f'steps_per_s={record["steps"] / record["stepping_s"]:.1f} '
                   f'round_trip_ms_median={np.median(round_trips):.2f} '
                   f'round_trip_ms_p99={np.percentile(round_trips, 99):.2f} '
-                  f'load_average={os.getloadavg()[0]:.1f}', flush=True)
+                  f'steps_missed={missed} load_average={os.getloadavg()[0]:.1f}', flush=True)
+            print('peak_memory_mb ' + ' '.join(f'{name}={mb}' for name, mb
+                                               in record['peak_memory_mb'].items()), flush=True)
     return 0
 
 
