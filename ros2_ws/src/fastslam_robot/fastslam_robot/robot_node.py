@@ -13,6 +13,7 @@ Topics (relative, so the namespace places the robot; QoS in README):
 import argparse
 import bisect
 import collections
+import signal
 import sys
 import time
 
@@ -22,10 +23,11 @@ from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, R
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.duration import Duration
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
 from visualization_msgs.msg import MarkerArray
@@ -34,24 +36,29 @@ from . import conversions
 from .core import FastSlam, FastSlamConfig, InvalidInputError
 from .core.odometry import OdometryTrack
 
-# Inputs and reports: reliable, deep enough that a burst is never dropped.
+# A reliable writer keeps a sample until every reader acknowledged it, but a KEEP_LAST
+# history drops the oldest sample when full, acknowledged or not; acknowledgements come
+# with the writer's heartbeats (Fast DDS: every 3 s), so a history must hold a few
+# seconds of samples, or one a loaded reader missed cannot be re-sent (measured: with
+# depths of 10 and 100 a recorder lost poses of a 4456-step replay at 37 steps/s).
+# Volatile writers free acknowledged samples at once, so depth costs memory only while
+# a reader lags; transient-local ones keep `depth` samples for late joiners.
+# Per-step streams: inputs, status, estimates, pose, particles.
 STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-# Latest state, published every step, for late joiners (viewers, a restarted robot).
-# The history holds the samples the reliable protocol still has to deliver: with a
-# depth of 1 a recorder lagging by one step under load lost messages.
+# Latest state for late joiners (viewers, a restarted robot), sent every step: the map,
+# and the broker's fused map (a restarted robot gets it at once).
+LATCHED_STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                                history=HistoryPolicy.KEEP_LAST)
+# The same, sent every visualization_every_n_steps steps (path, markers): a path grows
+# with the run, so its history is kept short.
 LATCHED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST)
-# The broker's latched map, with room for a burst: a depth of 1 would let any other
-# publisher on the topic push the broker's answer out before it is read.
-FUSED_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                       history=HistoryPolicy.KEEP_LAST)
-VIEW_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 
-SPIN_TIMEOUT_S = 1.0
+SPIN_TIMEOUT_S = 0.1  # also how soon a stop signal is acted on
+ACK_TIMEOUT_S = 5.0  # at most this long [s] for subscribers to acknowledge, at exit
 LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
                       # ~2 ms a call in caller inspection: too slow for a flood of bad input)
 MAX_PENDING_OBSERVATIONS = 1000
@@ -194,10 +201,10 @@ class FastSlamNode(Node):
         self.estimates_sent_at = None
         self.path = Path(header=Header(frame_id=self.map_frame))
 
-        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'pose', VIEW_QOS)
+        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'pose', STREAM_QOS)
         self.path_pub = self.create_publisher(Path, 'path', LATCHED_QOS)
-        self.particles_pub = self.create_publisher(PoseArray, 'particles', VIEW_QOS)
-        self.map_pub = self.create_publisher(LandmarkEstimateArray, 'landmarks', LATCHED_QOS)
+        self.particles_pub = self.create_publisher(PoseArray, 'particles', STREAM_QOS)
+        self.map_pub = self.create_publisher(LandmarkEstimateArray, 'landmarks', LATCHED_STREAM_QOS)
         self.markers_pub = self.create_publisher(MarkerArray, 'landmark_markers', LATCHED_QOS)
         self.status_pub = self.create_publisher(RobotStatus, 'status', STREAM_QOS)
         self.estimates_pub = None
@@ -205,7 +212,7 @@ class FastSlamNode(Node):
             self.estimates_pub = self.create_publisher(
                 LandmarkEstimateArray, value('estimates_topic'), STREAM_QOS)
             self.create_subscription(LandmarkEstimateArray, self.fused_topic, self.on_fused,
-                                     FUSED_QOS)
+                                     LATCHED_STREAM_QOS)
         self.create_subscription(Odometry, 'odom', self.on_odometry, STREAM_QOS)
         self.create_subscription(LandmarkObservationArray, 'landmark_observations',
                                  self.on_observations, STREAM_QOS)
@@ -472,7 +479,13 @@ def main(args=None):
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog='Parameters: see config/fastslam_robot.yaml of this package.',
     ).parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
+    # SIGINT and SIGTERM are handled here, not by rclpy, whose handler shuts the context
+    # down at once: what a lagging subscriber (a recorder) has not acknowledged yet would
+    # die with the process. So the node stops spinning, then waits for the acknowledgements.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop_requests = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda received, _frame: stop_requests.append(received))
     node = FastSlamNode()
     # The EventsExecutor costs far less per callback than the default executor (a
     # synchronous paper_two_robots run: 111 -> 130 steps/s); only spin_once with a
@@ -480,10 +493,11 @@ def main(args=None):
     executor = EventsExecutor()
     executor.add_node(node)
     try:
-        while rclpy.ok():
+        while not stop_requests:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        for publisher in node.publishers:
+            publisher.wait_for_all_acked(Duration(seconds=max(deadline - time.monotonic(), 0.0)))
     finally:
         executor.shutdown()
         node.destroy_node()

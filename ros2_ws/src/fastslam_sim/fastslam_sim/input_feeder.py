@@ -17,6 +17,7 @@ from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, R
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -26,15 +27,23 @@ from std_msgs.msg import Bool, Header
 from . import conversions
 from .lockstep import Lockstep
 
-STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+# A KEEP_LAST history drops its oldest sample when full, acknowledged or not, and
+# acknowledgements come with the writer's heartbeats (Fast DDS: every 3 s): a history
+# must hold a few seconds of messages, or one a loaded reader (the recorder) missed cannot
+# be re-sent. A replay sends up to ~2000 odometry and ground-truth messages per second and
+# robot (MRCLAM: ~13 of each per 0.2 s step, at up to 40 steps/s): depth 1000 lost some.
+# Volatile writers free acknowledged samples, so the depth costs memory only while a
+# reader lags.
+STREAM_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST)
-CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+CLOCK_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 MODES = ('synchronous', 'free_running')
 PROGRESS_EVERY_FRACTION = 0.1
+ACK_TIMEOUT_S = 30.0  # at most this long [s] at the end for subscribers to acknowledge
 LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
                       # ~2 ms a call in caller inspection: too slow for a flood of bad input)
 
@@ -244,7 +253,16 @@ class InputFeeder(Node):
                 json.dump(timing, timing_file)
 
     def finish(self, success):
+        """Exit once every subscriber (a lagging recorder) acknowledged what was sent.
+
+        A writer's unacknowledged samples die with its process: without this wait a
+        recorder behind on the feeder's many odometry and ground-truth messages lost the
+        last steps of a long replay.
+        """
         self.finished = True
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        for publisher in self.publishers:
+            publisher.wait_for_all_acked(Duration(seconds=max(deadline - time.monotonic(), 0.0)))
         raise SystemExit(0 if success else 1)
 
 

@@ -10,6 +10,7 @@ Topics (QoS in README):
 """
 import argparse
 import math
+import signal
 import sys
 import time
 
@@ -17,24 +18,28 @@ import rclpy
 from fastslam_msgs.msg import BrokerStatus, LandmarkEstimateArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.duration import Duration
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 
 from . import conversions
 from .core import FUSION_STRATEGIES, BrokerConfig, LandmarkBroker
 
+# A KEEP_LAST history drops its oldest sample when full, acknowledged or not, and
+# acknowledgements come with the writer's heartbeats (Fast DDS: every 3 s): each history
+# holds a few seconds of steps, so a sample a loaded reader (a recorder) missed can still
+# be re-sent. See fastslam_robot's robot_node for the measurements.
 STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-# Latest state, published every step, for late joiners (viewers, a restarted robot).
-# The history holds the samples the reliable protocol still has to deliver: with a
-# depth of 1 a recorder lagging by one step under load lost messages.
-LATCHED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST)
-SPIN_TIMEOUT_S = 1.0
+# The fused map, sent every step, latched for late joiners (a restarted robot).
+LATCHED_STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                                history=HistoryPolicy.KEEP_LAST)
+SPIN_TIMEOUT_S = 0.1  # also how soon a stop signal is acted on
+ACK_TIMEOUT_S = 5.0  # at most this long [s] for subscribers to acknowledge, at exit
 LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
                       # ~2 ms a call in caller inspection: too slow for a flood of bad input)
 
@@ -107,7 +112,7 @@ class LandmarkBrokerNode(Node):
         self.fused_count = 0
 
         self.fused_pub = self.create_publisher(LandmarkEstimateArray, value('fused_topic'),
-                                               LATCHED_QOS)
+                                               LATCHED_STREAM_QOS)
         self.status_pub = self.create_publisher(BrokerStatus, '~/status', STREAM_QOS)
         # A subscriber that has discovered these writers may not yet be known to them, and
         # misses what is published in between: robots (synchronous ones wait for this
@@ -227,7 +232,13 @@ def main(args=None):
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog='Parameters: see config/landmark_broker.yaml of this package.',
     ).parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
+    # SIGINT and SIGTERM are handled here, not by rclpy, whose handler shuts the context
+    # down at once: what a lagging subscriber (a recorder) has not acknowledged yet would
+    # die with the process. So the node stops spinning, then waits for the acknowledgements.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop_requests = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda received, _frame: stop_requests.append(received))
     node = LandmarkBrokerNode()
     # The EventsExecutor costs far less per callback than the default executor (a
     # synchronous paper_two_robots run: 111 -> 130 steps/s); only spin_once with a
@@ -235,10 +246,11 @@ def main(args=None):
     executor = EventsExecutor()
     executor.add_node(node)
     try:
-        while rclpy.ok():
+        while not stop_requests:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        for publisher in node.publishers:
+            publisher.wait_for_all_acked(Duration(seconds=max(deadline - time.monotonic(), 0.0)))
     finally:
         executor.shutdown()
         node.destroy_node()
