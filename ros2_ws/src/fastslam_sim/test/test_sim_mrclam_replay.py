@@ -9,6 +9,7 @@ observations.
 
 Skipped when the dataset is not in ../shared beside the repository.
 """
+import collections
 import math
 import subprocess
 import sys
@@ -37,6 +38,10 @@ ABSOLUTE_RMSE_BOUND_M = {'robot3': 0.6, 'robot4': 1.3}
 
 def _yaw(q):
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def pose_errors(run_bag):
@@ -89,6 +94,18 @@ def test_replay_beats_dead_reckoning(ros_env, tmp_path):
          '--particles', '100', '--out', str(out), '--timeout-s', '900', '--no-evaluate'],
         env=ros_env, capture_output=True, text=True, timeout=1200)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    # Every input message the player sends (those stamped up to the last step's end) is in
+    # the run's bag: ~76000 in well under a minute of replay, enough to lose some to a
+    # recorder that cannot keep up.
+    inputs = [f'/{robot}/{kind}' for robot in ROBOTS
+              for kind in ('odom', 'ground_truth', 'landmark_observations')]
+    messages = list(bag_io.read_messages(bag, inputs))
+    last_step_end = max(stamp_ns(msg) for topic, _, _, msg in messages
+                        if topic.endswith('/landmark_observations'))
+    sent = collections.Counter(topic for topic, _, _, msg in messages
+                               if stamp_ns(msg) <= last_step_end)
+    recorded = bag_io.topic_counts(out)
+    assert {topic: recorded[topic] for topic in inputs} == dict(sent)
     errors = pose_errors(out)
     print(f'pose RMSE [m]: {errors}', file=sys.stderr)
     for robot in ROBOTS:
