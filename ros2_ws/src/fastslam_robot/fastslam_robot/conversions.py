@@ -24,12 +24,6 @@ def stamp_to_seconds(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def seconds_to_stamp(seconds: float) -> Time:
-    """Seconds as a ``builtin_interfaces/Time`` (rounded to the nanosecond)."""
-    nanoseconds = round(seconds * 1e9)
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
-
-
 def yaw_of(q: Quaternion) -> float:
     """Heading [rad] of a quaternion (rotation about z)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))

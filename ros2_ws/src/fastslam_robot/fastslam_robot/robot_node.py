@@ -183,7 +183,9 @@ class FastSlamNode(Node):
         self.slam = None  # built at the first odometry sample, which fixes the start
         self.odometry = OdometryTrack(config.max_step_distance_m, config.max_step_rotation_rad)
         self.pending = []  # (stamp, step, Observations) sorted by stamp
-        self.last_observation_stamp = -np.inf
+        self.last_observation_stamp = -np.inf  # [s], for ordering
+        self.last_observation_time = None  # its header stamp, which the outputs carry exactly
+        self.latest_odometry_time = None  # header stamp of the newest odometry accepted
         self.awaiting_fused_step = None  # step held until the broker answers it
         self.awaiting_since = None
         self.broker_silent = False  # set after a wait timeout, cleared by the next fused map
@@ -253,6 +255,7 @@ class FastSlamNode(Node):
         except InvalidInputError as error:
             self.reject(error.reason, error)
             return
+        self.latest_odometry_time = msg.header.stamp
         if self.slam is None:
             self.slam = FastSlam(self.config, rng=self.rng,
                                  initial_pose=self.initial_pose or pose)
@@ -285,7 +288,8 @@ class FastSlamNode(Node):
             if len(self.pending) >= MAX_PENDING_OBSERVATIONS:
                 self.reject('observation_queue_overflow', 'no odometry reaches the oldest')
                 self.pending.pop(0)
-            bisect.insort(self.pending, (stamp, msg.step, observations), key=lambda entry: entry[0])
+            bisect.insort(self.pending, (stamp, msg.step, observations, msg.header.stamp),
+                          key=lambda entry: entry[0])
             self.process()
 
     def on_fused(self, msg):
@@ -356,20 +360,19 @@ class FastSlamNode(Node):
                and self.check_outputs_matched()):
             if self.pending and self.odometry.covers(self.pending[0][0]):
                 if self.pending[0][0] < self.odometry.cursor_time:
-                    stamp, step, _ = self.pending.pop(0)
+                    stamp, step, _, _ = self.pending.pop(0)
                     self.reject('observation_out_of_order', f'step {step} at {stamp}, before the '
                                 f'filter\'s time {self.odometry.cursor_time}')
                     continue
                 if self.should_wait_for_broker() and not self.broker_matched():
                     self.awaiting_since = self.awaiting_since or time.monotonic()
                     return  # held until the broker is matched (check_broker_wait)
-                stamp, step, observations = self.pending.pop(0)
-                self.run_step(stamp, step, observations)
+                self.run_step(*self.pending.pop(0))
             elif (not self.pending and self.max_prediction_interval_s > 0
                   and self.odometry.latest_stamp - self.odometry.cursor_time
                   > self.max_prediction_interval_s):
                 self.predict_to(self.odometry.latest_stamp)
-                self.publish_pose(self.odometry.cursor_time)
+                self.publish_pose(self.latest_odometry_time)
             else:
                 return
 
@@ -380,9 +383,9 @@ class FastSlamNode(Node):
             except InvalidInputError as error:
                 self.reject(error.reason, error)
 
-    def run_step(self, stamp, step, observations):
+    def run_step(self, stamp, step, observations, header_stamp):
         self.predict_to(stamp)
-        self.last_observation_stamp = stamp
+        self.last_observation_stamp, self.last_observation_time = stamp, header_stamp
         try:
             self.slam.update(observations)
         except InvalidInputError as error:
@@ -391,7 +394,7 @@ class FastSlamNode(Node):
         self.last_result = self.slam.resample_if_needed()
         self.degenerate_recoveries += int(self.last_result.degenerate_weights_recovered)
         self.last_step = step
-        self.publish_step(stamp, step, observations)
+        self.publish_step(header_stamp, step, observations)
         self.round_trip_ms = 0.0
         if self.should_wait_for_broker():
             self.awaiting_fused_step, self.awaiting_since = step, time.monotonic()
@@ -428,8 +431,9 @@ class FastSlamNode(Node):
         self.process()
 
     # ---------------------------------------------------------------- outputs
-    def header(self, stamp, frame=None):
-        return Header(stamp=conversions.seconds_to_stamp(stamp), frame_id=frame or self.map_frame)
+    def header(self, stamp):
+        """A map-frame header with ``stamp``, an input's header stamp carried over exactly."""
+        return Header(stamp=stamp, frame_id=self.map_frame)
 
     def publish_pose(self, stamp):
         mean, covariance = self.slam.pose_estimate()
@@ -461,7 +465,7 @@ class FastSlamNode(Node):
         result = self.last_result
         reasons = sorted(self.rejections)
         self.status_pub.publish(RobotStatus(
-            header=self.header(self.last_observation_stamp, self.map_frame),
+            header=self.header(self.last_observation_time),
             robot_id=self.robot_id, step=self.last_step, steps_processed=self.steps_processed,
             particles=self.config.num_particles,
             effective_sample_size=float(result.effective_sample_size),

@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from fastslam_msgs.msg import LandmarkEstimate, LandmarkEstimateArray, LandmarkObservation
 from fastslam_msgs.msg import LandmarkObservationArray
 from fastslam_robot import conversions
@@ -46,10 +47,9 @@ def test_odometry_yaw_and_stamp():
     assert math.isclose(th, -2.5, abs_tol=1e-12)
 
 
-def test_stamp_round_trip():
-    for seconds in (0.0, 1.1, 123456.000000001):
-        stamp = conversions.seconds_to_stamp(seconds)
-        assert math.isclose(conversions.stamp_to_seconds(stamp), seconds, abs_tol=1e-9)
+def test_stamp_to_seconds():
+    assert math.isclose(conversions.stamp_to_seconds(Time(sec=123456, nanosec=1)),
+                        123456.000000001, rel_tol=0.0, abs_tol=1e-11)
 
 
 def test_pose_covariance_goes_to_x_y_yaw_of_the_ros_layout():

@@ -52,9 +52,7 @@ def pose_errors(run_bag):
               for kind in ('pose', 'odom', 'ground_truth', 'landmark_observations', 'landmarks')]
     for topic, _, _, msg in bag_io.read_messages(run_bag, topics):
         robot, kind = topic.split('/')[1:]
-        # To the microsecond: the robot node stamps its outputs through float seconds, which
-        # at Unix-epoch times are ~0.2 us coarse (an output's stamp is its input's +-0.2 us).
-        stamp = round(msg.header.stamp.sec * 1_000_000 + msg.header.stamp.nanosec / 1000) * 1000
+        stamp = stamp_ns(msg)  # a robot's outputs carry its inputs' stamps exactly
         if kind == 'pose':  # the last one of a stamp (after the update) counts
             position = msg.pose.pose.position
             estimate.setdefault(robot, {})[stamp] = (position.x, position.y)
