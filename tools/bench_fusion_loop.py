@@ -39,16 +39,18 @@ def main():
     parser.add_argument('--scenarios', default='paper_two_robots,four_robots,eight_robots')
     parser.add_argument('--particles', type=int, default=100)
     parser.add_argument('--fusion', default='covariance_intersection')
+    parser.add_argument('--keep', metavar='DIR',
+                        help='keep each run (bag, logs) in DIR/<scenario> instead of discarding it')
     args = parser.parse_args()
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
     with tempfile.TemporaryDirectory() as work:
         for scenario in args.scenarios.split(','):
-            out = Path(work, scenario)
+            out = Path(args.keep or work, scenario)
             subprocess.run([executable('fastslam_sim', 'run_scenario'), '--scenario', scenario,
                             '--particles', str(args.particles), '--fusion', args.fusion,
-                            '--out', str(out), '--no-evaluate'], env=env, check=True,
-                           stdout=subprocess.DEVNULL)
+                            '--out', str(out), '--overwrite', '--no-evaluate'], env=env,
+                           check=True, stdout=subprocess.DEVNULL)
             record = yaml.safe_load((out / 'run.yaml').read_text())
             topics = [f'/{robot}/status' for robot in record['robots']]
             statuses = [m for _, _, _, m in read_messages(out, topics)]
