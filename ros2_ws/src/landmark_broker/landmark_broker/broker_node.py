@@ -96,6 +96,7 @@ class LandmarkBrokerNode(Node):
         self.newest_step = None       # newest step any robot reported
         self.newest_stamp = None
         self.fused_step = None        # step of the last publication (synchronous mode)
+        self.fused_stamp = None
         self.waiting_since = None     # wall time the newest step started waiting
         self.absent_robots = set()    # missed a synchronous step; not waited for until heard
         self.changed = False          # free-running: reports since the last publication
@@ -161,22 +162,31 @@ class LandmarkBrokerNode(Node):
             self.waiting_since = time.monotonic()
         self.changed = True
         if self.synchronous:
-            self.fuse_step_if_complete()
+            self.answer_report(msg.step, stamp)
 
     # -------------------------------------------------------- synchronous mode
-    def missing_robots(self):
-        return self.broker.pending_robots(self.newest_step, self.now_s()) - self.absent_robots
+    def missing_robots(self, step):
+        return self.broker.pending_robots(step, self.now_s()) - self.absent_robots
 
-    def fuse_step_if_complete(self):
-        if self.newest_step != self.fused_step and not self.missing_robots():
-            self.publish_fused(self.newest_step, self.newest_stamp)
+    def answer_report(self, step, stamp):
+        """Fuse ``step`` once every robot waited for has reported it; answer a late report.
+
+        Robots that went on without the broker (an outage, a restart) can be a step apart:
+        those behind wait for the answer to their step while the newest one is incomplete.
+        A robot reporting a step already fused without it waits for a map sent after its
+        report: the current one goes out again.
+        """
+        if self.fused_step is not None and step <= self.fused_step:
+            self.publish_fused(self.fused_step, self.fused_stamp)
+        elif not self.missing_robots(step):
+            self.publish_fused(step, stamp)
 
     def check_sync_wait(self):
         if self.newest_step is None or self.newest_step == self.fused_step:
             return
         if time.monotonic() - self.waiting_since < self.sync_wait_timeout_s:
             return
-        missing = self.missing_robots()
+        missing = self.missing_robots(self.newest_step)
         self.get_logger().warning(
             f'step {self.newest_step}: no report from {", ".join(sorted(missing))} within '
             f'{self.sync_wait_timeout_s} s: fusing without them until they report again')
@@ -199,7 +209,7 @@ class LandmarkBrokerNode(Node):
         fused = self.broker.fuse(self.now_s())
         self.fused_pub.publish(conversions.fused_map_message(
             fused, self.header(stamp), self.get_name(), step))
-        self.fused_step, self.changed = step, False
+        self.fused_step, self.fused_stamp, self.changed = step, stamp, False
         self.fusions += 1
         self.fused_count = len(fused)
         self.publish_status()
