@@ -1,0 +1,441 @@
+"""A separate process that publishes malformed inputs into a running run (a test helper).
+
+    python input_fuzzer.py --bag CLEAN_RUN --robot robot1 --per-topic 10000 --by-step 400
+
+Publishes ``--per-topic`` garbage messages on each input of the run's nodes: the robot's
+odom and landmark_observations, the fused map topic (every robot's), the broker's
+estimates topic, and the robot's status topic (the feeder's). It follows the run on
+/clock and spreads the messages over the steps up to ``--by-step``, so they are
+interleaved with the valid ones. ``--bag`` is a recorded run of the same inputs: it gives
+each step's stamp (to read /clock as a step) and the robot's odometry pose.
+
+Each message is built against two steps: the last one published (the clock's) and the
+last one settled, ``max_steps_ahead`` before it, which the feeder only publishes past
+once every node has finished it. Against these every message is invalid in one known
+way, so the fuzzer knows which reason its receiver must count: malformed values (NaN,
+infinite, huge, negative or enormous ids, bad covariances, very large arrays with one
+bad entry), a wrong frame or robot, or an order the real source cannot produce (stamps
+or steps at or before what is settled, or beyond anything published). A message whose
+only fault is its content carries a stamp later than anything published and a step
+past every real one, so that no order check can reject it first. A well-formed message
+claiming to be the next step of a real node is not sent: without authenticated
+transport (no DDS security in these wheels) no node can tell it from the real one.
+Forged statuses carry ``particles = 0`` and forged fused maps the source
+``input_fuzzer``, so a test can tell them from the real ones in the bag (the feeder and
+the robots do not read those fields).
+
+Prints ``input_fuzzer: ready`` once its publishers exist, then, at the end, one JSON
+object: the published step at each batch sent and, per topic, the messages sent per kind
+and the rejections expected per reason.
+Exits 1 if it could not send them all, or not every subscriber acknowledged them.
+"""
+import argparse
+import bisect
+import collections
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from fastslam_msgs.msg import (LandmarkEstimate, LandmarkEstimateArray, LandmarkObservation,
+                               LandmarkObservationArray, RobotStatus)
+from fastslam_sim.bag_io import read_messages
+from fastslam_sim.input_feeder import FEEDER_PARAMETERS
+from nav_msgs.msg import Odometry
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
+
+STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# Transient local as the broker's map (robots ask for it), but deep: a reliable writer
+# of depth 1 overwrites samples its readers have not acknowledged yet.
+FUSED_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       history=HistoryPolicy.KEEP_LAST)
+LATEST_CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                              durability=DurabilityPolicy.VOLATILE,
+                              history=HistoryPolicy.KEEP_LAST)
+ESTIMATES_TOPIC = '/fleet/landmark_estimates'
+FUSED_TOPIC = '/fleet/fused_landmarks'
+# Subscribers each garbage topic needs before sending: its node(s) and the recorder.
+REQUIRED_SUBSCRIBERS = {'odom': 2, 'observations': 2, 'fused': 3, 'estimates': 2, 'status': 2}
+DEFAULT_STEPS_AHEAD = next(default for name, default, _ in FEEDER_PARAMETERS
+                           if name == 'max_steps_ahead')
+NAN, INF = math.nan, math.inf
+BAD_NUMBERS = (NAN, INF, -INF)
+# Observation values a robot rejects, with a valid rest: fields and the robot's reason.
+BAD_OBSERVATIONS = {
+    'non_finite': (dict(x=NAN), 'observation_non_finite'),
+    'infinite': (dict(y=-INF), 'observation_non_finite'),
+    'huge': (dict(x=1e300), 'observation_out_of_range'),
+    'beyond_range': (dict(x=50.0), 'observation_out_of_range'),
+    'id_negative': (dict(landmark_id=-1), 'landmark_id_negative'),
+    'id_most_negative': (dict(landmark_id=-2**63), 'landmark_id_negative'),
+    'id_enormous': (dict(landmark_id=2**40), 'landmark_id_out_of_range'),
+    'id_largest': (dict(landmark_id=2**63 - 1), 'landmark_id_out_of_range'),
+    'covariance_not_symmetric': (dict(has_covariance=True, covariance=[0.01, 0.005, 0.0, 0.01]),
+                                 'covariance_not_symmetric'),
+    'covariance_negative_definite': (
+        dict(has_covariance=True, covariance=[-0.01, 0.0, 0.0, -0.01]),
+        'covariance_not_positive_definite'),
+    'covariance_indefinite': (dict(has_covariance=True, covariance=[0.01, 0.02, 0.02, 0.01]),
+                              'covariance_not_positive_definite'),
+    'covariance_non_finite': (dict(has_covariance=True, covariance=[NAN, 0.0, 0.0, 0.01]),
+                              'covariance_non_finite'),
+    'covariance_huge': (dict(has_covariance=True, covariance=[1e300, 0.0, 0.0, 1e300]),
+                        'covariance_out_of_range'),
+}
+# Fused map entries a robot rejects: fields and its reason (the robot adds 'fused_').
+BAD_ENTRIES = {
+    'non_finite': (dict(x=NAN), 'estimate_non_finite'),
+    'infinite': (dict(y=INF), 'estimate_non_finite'),
+    'huge': (dict(x=1e300), 'estimate_out_of_range'),
+    'far': (dict(y=-2e9), 'estimate_out_of_range'),
+    'id_negative': (dict(landmark_id=-5), 'landmark_id_negative'),
+    'id_enormous': (dict(landmark_id=2**40), 'landmark_id_out_of_range'),
+    'covariance_not_symmetric': (dict(covariance=[0.01, 0.004, 0.0, 0.01]),
+                                 'covariance_not_symmetric'),
+    'covariance_negative_definite': (dict(covariance=[-0.01, 0.0, 0.0, -0.02]),
+                                     'covariance_not_positive_definite'),
+    'covariance_indefinite': (dict(covariance=[0.01, 0.05, 0.05, 0.01]),
+                              'covariance_not_positive_definite'),
+    'covariance_non_finite': (dict(covariance=[0.01, 0.0, 0.0, NAN]), 'covariance_non_finite'),
+    'covariance_huge': (dict(covariance=[1e13, 0.0, 0.0, 1e13]), 'covariance_out_of_range'),
+}
+LARGE_ARRAY = 1000  # entries of a very large array (one in LARGE_EVERY messages)
+LARGE_EVERY = 50
+MAX_BATCH = 250  # messages per topic and step, well below the subscribers' queue depth
+# Past the last published step: later than anything a receiver holds (the feeder runs
+# at most a few steps ahead of this process), yet within the robots' max_stamp_lead_s
+# (5 s) of their clock, so that a stamp that is only fresh trips no order check.
+FRESH_LEAD_S = 2.5
+STEP_LEAD = 1000  # steps past the last published one: beyond anything published
+# Odometry jumps from the last published pose, far beyond the robots' bounds (0.5 m,
+# 0.5 rad in the test) from any pose of the few steps around it.
+JUMP_M = (5.0, 100.0)
+TURN_RAD = (1.5, 2.6)
+UINT64_MAX = 2**64 - 1
+
+
+def stamp(seconds):
+    """A ``builtin_interfaces/Time`` (seconds may be huge or negative: int32 sec, clamped)."""
+    sec = math.floor(seconds)
+    return Time(sec=max(-2**31, min(sec, 2**31 - 1)),
+                nanosec=min(int((seconds - sec) * 1e9), 999_999_999))
+
+
+def recorded_steps(bag, robot):
+    """``[(stamp [s], odometry pose (x, y, th))]`` of a robot, indexed by step, from a run."""
+    def seconds(header):
+        return header.stamp.sec + header.stamp.nanosec * 1e-9
+    poses, stamps = {}, {}
+    for topic, _, _, m in read_messages(bag, [f'/{robot}/odom',
+                                              f'/{robot}/landmark_observations']):
+        if topic.endswith('/odom'):
+            q = m.pose.pose.orientation
+            poses[seconds(m.header)] = (m.pose.pose.position.x, m.pose.pose.position.y,
+                                        2.0 * math.atan2(q.z, q.w))
+        else:
+            stamps[m.step] = seconds(m.header)
+    return [(stamps[step], poses[stamps[step]]) for step in range(len(stamps))]
+
+
+class InputFuzzer:
+    """Builds and publishes garbage for one robot's run, step by step."""
+
+    def __init__(self, node, robot, steps, steps_ahead, seed):
+        self.robot, self.steps, self.steps_ahead = robot, steps, steps_ahead
+        self.step_stamps = [t for t, _ in steps]
+        self.rng = np.random.default_rng(seed)
+        self.published = None  # last step the feeder published (its clock)
+        self.sent = {topic: collections.Counter() for topic in REQUIRED_SUBSCRIBERS}
+        self.expected = {topic: collections.Counter() for topic in REQUIRED_SUBSCRIBERS}
+        self.publishers = {
+            'odom': node.create_publisher(Odometry, f'/{robot}/odom', STREAM_QOS),
+            'observations': node.create_publisher(
+                LandmarkObservationArray, f'/{robot}/landmark_observations', STREAM_QOS),
+            'fused': node.create_publisher(LandmarkEstimateArray, FUSED_TOPIC, FUSED_QOS),
+            'estimates': node.create_publisher(LandmarkEstimateArray, ESTIMATES_TOPIC,
+                                               STREAM_QOS),
+            'status': node.create_publisher(RobotStatus, f'/{robot}/status', STREAM_QOS)}
+        self.builders = {'odom': self.odometry, 'observations': self.observations,
+                         'fused': self.fused, 'estimates': self.estimates,
+                         'status': self.status}
+        self.large_observations = self.plausible_observations(LARGE_ARRAY)
+        self.large_entries = self.entries(LARGE_ARRAY)
+        node.create_subscription(Clock, '/clock', self.on_clock, LATEST_CLOCK_QOS)
+
+    def on_clock(self, msg):
+        seconds = msg.clock.sec + msg.clock.nanosec * 1e-9
+        step = bisect.bisect_right(self.step_stamps, seconds + 1e-6) - 1
+        if step >= 0:
+            self.published = step if self.published is None else max(self.published, step)
+
+    def matched(self):
+        return all(self.publishers[topic].get_subscription_count() >= count
+                   for topic, count in REQUIRED_SUBSCRIBERS.items())
+
+    @property
+    def settled(self):
+        """Step every node has finished: the feeder published no further step before."""
+        return self.published - self.steps_ahead
+
+    def choice(self, options):
+        return options[int(self.rng.integers(len(options)))]
+
+    def large(self):
+        return self.rng.integers(LARGE_EVERY) == 0
+
+    def publish(self, topic, count):
+        for _ in range(count):
+            kind, reason, message = self.builders[topic]()
+            self.publishers[topic].publish(message)
+            self.sent[topic][kind] += 1
+            self.expected[topic][reason] += 1
+
+    def all_acknowledged(self, timeout_s):
+        deadline = time.monotonic() + timeout_s
+        return all(publisher.wait_for_all_acked(
+            Duration(seconds=max(deadline - time.monotonic(), 0.0)))
+            for publisher in self.publishers.values())
+
+    # ---------------------------------------------------------------- builders
+    # Each returns (kind, the reason its receiver must count, message).
+    def odometry(self):
+        t, (x, y, th) = self.steps[self.published]
+        fresh = t + FRESH_LEAD_S
+        child = f'{self.robot}/base_link'
+        quaternion = None
+        kind, reason = self.choice([
+            ('non_finite', 'odometry_non_finite'), ('huge', 'odometry_jump'),
+            ('jump', 'odometry_jump'), ('sideways_jump', 'odometry_jump'),
+            ('turn', 'odometry_jump'), ('stamp_back', 'odometry_stamp_not_increasing'),
+            ('stamp_future', 'odometry_stamp_in_future'),
+            ('wrong_frame', 'odometry_wrong_frame'),
+            ('orientation', 'odometry_orientation_invalid')])
+        if kind == 'non_finite':
+            x, y = self.choice([(self.choice(BAD_NUMBERS), y), (x, self.choice(BAD_NUMBERS))])
+        elif kind == 'huge':
+            x = self.choice([1e300, -1.7e308, 1e9])
+        elif kind in ('jump', 'sideways_jump'):
+            distance = float(self.rng.uniform(*JUMP_M))
+            angle = th + math.pi / 2 if kind == 'sideways_jump' else self.rng.uniform(-3.14, 3.14)
+            x, y = x + distance * math.cos(angle), y + distance * math.sin(angle)
+        elif kind == 'turn':
+            th += self.choice([-1.0, 1.0]) * float(self.rng.uniform(*TURN_RAD))
+        elif kind == 'stamp_back':  # a settled step's own sample again, or an older one
+            back = int(min(self.rng.integers(0, 6), self.settled))
+            fresh, (x, y, th) = self.steps[self.settled - back]
+        elif kind == 'stamp_future':
+            fresh = t + self.choice([1e3, 1e6, 1e12])
+        elif kind == 'wrong_frame':
+            child = self.choice(['', 'base_link', 'robot2/base_link', f'{self.robot}/odom'])
+        else:
+            quaternion = self.choice([(0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 2.0, 0.0),
+                                      (0.5, 0.5, 0.5, 0.9), (0.0, 0.0, 1e200, 1e200),
+                                      (0.0, 0.0, NAN, 1.0)])
+        msg = Odometry(header=Header(stamp=stamp(fresh), frame_id=f'{self.robot}/odom'),
+                       child_frame_id=child)
+        msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
+        q = msg.pose.pose.orientation
+        q.x, q.y, q.z, q.w = quaternion or (0.0, 0.0, math.sin(th / 2), math.cos(th / 2))
+        return kind, reason, msg
+
+    def plausible_observations(self, count):
+        return [LandmarkObservation(landmark_id=int(i), x=float(self.rng.uniform(0.2, 3.5)),
+                                    y=float(self.rng.uniform(-2.0, 2.0)))
+                for i in self.rng.integers(0, 40, count)]
+
+    def observations(self):
+        t = self.step_stamps[self.published]
+        header = Header(stamp=stamp(t + FRESH_LEAD_S), frame_id=f'{self.robot}/base_link')
+        msg = LandmarkObservationArray(header=header, robot_id=self.robot,
+                                       step=self.published + STEP_LEAD)
+        kind = 'large' if self.large() else self.choice([
+            'content', 'content', 'wrong_robot', 'wrong_frame', 'stamp_back', 'step_repeated',
+            'stamp_future'])
+        if kind in ('content', 'large'):  # fresh stamp and step: only the content is bad
+            bad = self.choice(list(BAD_OBSERVATIONS))
+            fields, reason = BAD_OBSERVATIONS[bad]
+            observations = (list(self.large_observations) if kind == 'large'
+                            else self.plausible_observations(int(self.rng.integers(0, 6))))
+            observations.insert(int(self.rng.integers(len(observations) + 1)),
+                                LandmarkObservation(**{'landmark_id': 3, 'x': 1.0, 'y': 0.5,
+                                                       **fields}))
+            msg.observations = observations
+            return f'{kind}_{bad}', reason, msg
+        msg.observations = self.plausible_observations(int(self.rng.integers(0, 4)))
+        if kind == 'wrong_robot':  # (an empty robot_id means "this robot")
+            msg.robot_id = self.choice(['robot2', 'intruder', 'landmark_broker'])
+            reason = 'observation_wrong_robot'
+        elif kind == 'wrong_frame':
+            header.frame_id = self.choice(['', 'map', 'base_link', 'robot2/base_link'])
+            reason = 'observation_wrong_frame'
+        elif kind == 'stamp_back':  # not after the settled step's observations
+            back = int(min(self.rng.integers(0, 6), self.settled))
+            header.stamp = stamp(self.step_stamps[self.settled - back])
+            reason = 'observation_out_of_order'
+        elif kind == 'step_repeated':
+            msg.step = self.settled - int(min(self.rng.integers(0, 6), self.settled))
+            reason = 'observation_step_out_of_order'
+        else:
+            header.stamp = stamp(t + self.choice([1e3, 1e6, 1e12]))
+            reason = 'observation_stamp_in_future'
+        return kind, reason, msg
+
+    def entries(self, count):
+        return [LandmarkEstimate(landmark_id=int(i), x=float(self.rng.uniform(-10, 10)),
+                                 y=float(self.rng.uniform(-10, 10)),
+                                 covariance=[0.01, 0.0, 0.0, 0.01], observation_count=5,
+                                 contributing_robots=['robot1', 'robot2'])
+                for i in self.rng.integers(0, 40, count)]
+
+    def bad_entry(self, bad):
+        return LandmarkEstimate(**{'landmark_id': 7, 'x': 1.0, 'y': 2.0,
+                                   'covariance': [0.01, 0.0, 0.0, 0.01], 'observation_count': 3,
+                                   'contributing_robots': ['robot1', 'robot2'],
+                                   **BAD_ENTRIES[bad][0]})
+
+    def fused(self):
+        msg = LandmarkEstimateArray(
+            header=Header(stamp=stamp(self.step_stamps[self.published]), frame_id='map'),
+            source='input_fuzzer')
+        kinds = ['content', 'content', 'wrong_frame']
+        if self.settled >= 1:
+            kinds.append('step_back')
+        kind = 'large' if self.large() else self.choice(kinds)
+        if kind in ('content', 'large'):  # a step past every real map: only an entry is bad
+            msg.step = self.choice([self.published + STEP_LEAD, UINT64_MAX])
+            bad = self.choice(list(BAD_ENTRIES))
+            entries = (list(self.large_entries) if kind == 'large'
+                       else self.entries(int(self.rng.integers(5))))
+            entries.insert(int(self.rng.integers(len(entries) + 1)), self.bad_entry(bad))
+            msg.landmarks = entries
+            return f'{kind}_{bad}', 'fused_' + BAD_ENTRIES[bad][1], msg
+        msg.landmarks = self.entries(int(self.rng.integers(0, 4)))
+        if kind == 'wrong_frame':
+            msg.step = self.published + STEP_LEAD
+            msg.header.frame_id = self.choice(['', 'robot1/odom', 'world'])
+            return kind, 'fused_wrong_frame', msg
+        # Every robot applied the settled step's map: an older one is out of order.
+        msg.step = self.settled - 1 - int(min(self.rng.integers(0, 40), self.settled - 1))
+        return kind, 'fused_out_of_order', msg
+
+    def estimates(self):
+        t, settled_t = self.step_stamps[self.published], self.step_stamps[self.settled]
+        msg = LandmarkEstimateArray(header=Header(stamp=stamp(t), frame_id='map'),
+                                    source=self.choice([self.robot, 'robot2']),
+                                    step=self.published + STEP_LEAD)
+        # Some entries are bad too: the whole message is rejected, and counted, once.
+        entries = self.entries(int(self.rng.integers(0, 4)))
+        if self.rng.random() < 0.5:
+            entries.append(self.bad_entry(self.choice(list(BAD_ENTRIES))))
+        for entry in entries:
+            entry.contributing_robots = [self.choice(['robot1', 'robot2', 'robot9'])]
+        msg.landmarks = entries
+        kinds = ['unknown_robot', 'no_robot', 'stamp_stale', 'stamp_future', 'stamp_back',
+                 'step_huge']
+        if self.settled >= 1:
+            kinds.append('old_step')
+        kind = self.choice(kinds)
+        if kind == 'unknown_robot':
+            msg.source = self.choice(['robot9', 'intruder', 'landmark_broker', 'robot1 '])
+            reason = 'robot_not_allowed'
+        elif kind == 'no_robot':
+            msg.source, reason = '', 'robot_id_empty'
+        elif kind == 'stamp_stale':
+            msg.header.stamp = stamp(t - self.choice([100.0, 1e6]))
+            reason = 'estimate_stale'
+        elif kind == 'stamp_future':
+            msg.header.stamp = stamp(t + self.choice([100.0, 1e6]))
+            reason = 'stamp_in_future'
+        elif kind == 'old_step':  # the broker has both robots' settled step
+            msg.header.stamp = stamp(settled_t)
+            msg.step = self.settled - 1 - int(min(self.rng.integers(0, 30), self.settled - 1))
+            reason = 'step_out_of_order'
+        else:  # a later step stamped before the settled step's report (any step number)
+            msg.header.stamp = stamp(settled_t - 0.5)
+            if kind == 'step_huge':
+                msg.step = UINT64_MAX
+            reason = 'stamp_out_of_order'
+        return kind, reason, msg
+
+    def status(self):
+        msg = RobotStatus(robot_id=self.robot, particles=0,
+                          effective_sample_size=self.choice(BAD_NUMBERS),
+                          steps_processed=int(self.rng.integers(0, 2**63)))
+        kinds = ['step_ahead', 'step_huge', 'wrong_robot']
+        if self.settled >= 1:
+            kinds.append('step_behind')
+        kind = self.choice(kinds)
+        if kind == 'step_ahead':
+            msg.step = self.published + STEP_LEAD + int(self.rng.integers(0, 1000))
+        elif kind == 'step_huge':
+            msg.step = UINT64_MAX
+        elif kind == 'wrong_robot':
+            msg.robot_id = self.choice(['robot2', '', 'robot1/status'])
+            msg.step = self.settled
+        else:  # the feeder counted the settled step from every robot
+            msg.step = self.settled - 1 - int(min(self.rng.integers(0, 20), self.settled - 1))
+        reason = {'step_ahead': 'status_step_ahead', 'step_huge': 'status_step_ahead',
+                  'wrong_robot': 'status_wrong_robot', 'step_behind': 'status_step_behind'}[kind]
+        return kind, reason, msg
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--bag', required=True, type=Path)
+    parser.add_argument('--robot', default='robot1')
+    parser.add_argument('--per-topic', type=int, default=10000)
+    parser.add_argument('--by-step', type=int, default=400)
+    parser.add_argument('--max-steps-ahead', type=int, default=DEFAULT_STEPS_AHEAD,
+                        help="the feeder's max_steps_ahead (default: its default, %(default)s)")
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--idle-s', type=float, default=15.0,
+                        help='give up when no new step was published for this long [s]')
+    parser.add_argument('--timeout-s', type=float, default=600.0)
+    args = parser.parse_args()
+    steps = recorded_steps(args.bag, args.robot)
+    rclpy.init()
+    node = rclpy.create_node('input_fuzzer')
+    fuzzer = InputFuzzer(node, args.robot, steps, args.max_steps_ahead, args.seed)
+    print('input_fuzzer: ready', flush=True)
+    deadline = time.monotonic() + args.timeout_s
+    sent_at_step, idle_since = None, time.monotonic()
+    batch_steps = []  # the published step at each batch
+
+    def done():
+        return all(sum(counts.values()) >= args.per_topic for counts in fuzzer.sent.values())
+    while not done() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if (fuzzer.published is None or fuzzer.published == sent_at_step
+                or fuzzer.settled < 0 or not fuzzer.matched()):
+            if sent_at_step is not None and time.monotonic() - idle_since > args.idle_s:
+                break  # the run is over
+            continue
+        sent_at_step, idle_since = fuzzer.published, time.monotonic()
+        batch_steps.append(sent_at_step)
+        steps_left = max(args.by_step - fuzzer.published, 1)
+        for topic, counts in fuzzer.sent.items():
+            left = args.per_topic - sum(counts.values())
+            fuzzer.publish(topic, min(math.ceil(left / steps_left), MAX_BATCH))
+    acknowledged = fuzzer.all_acknowledged(timeout_s=60.0)
+    print(json.dumps({
+        'batch_steps': batch_steps,
+        'topics': {topic: {'sent': dict(fuzzer.sent[topic]),
+                           'expected_rejections': dict(fuzzer.expected[topic])}
+                   for topic in fuzzer.sent}}), flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0 if done() and acknowledged else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,158 @@
+"""Bad input: 10,000 malformed messages on each node input, mixed into a run's valid ones.
+
+paper_two_robots is run once cleanly and recorded. Its inputs are then replayed to fresh
+robots and a fresh broker (run_scenario --replay, same parameters and seeds) while
+input_fuzzer.py, another process, publishes 10,000 garbage messages on each of robot1's
+odom and landmark_observations, the fused map topic (both robots read it), the broker's
+estimates topic and robot1's status topic (the bag player's lockstep input), spread over
+steps 2-400 of the 500. Each garbage message is built to fail one check, so the test
+knows the reason its receiver must count. Garbage is rejected before it reaches the
+filter, without using its random numbers, so the estimates must equal the clean run's
+exactly (tolerance zero).
+"""
+import collections
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from input_fuzzer import BAD_ENTRIES, BAD_OBSERVATIONS
+from run_helpers import map_rows, messages, pose_rows, run_scenario
+
+FUZZER = Path(__file__).resolve().parent / 'input_fuzzer.py'
+ROBOTS = ('robot1', 'robot2')
+STEPS = 500
+PER_TOPIC = 10000
+# Odometry jumps of the garbage exceed these; the scenario's controls are below 0.1 m and
+# 0.07 rad per step.
+BOUNDS = {'max_step_distance_m': 0.5, 'max_step_rotation_rad': 0.5}
+LOG_THROTTLE_S = 5.0
+# A rejection line of each node and its wall-clock stamp (rcutils' console format).
+REJECTION_LINE = {'robot1': 'rejected input (', 'robot2': 'rejected input (',
+                  'landmark_broker': 'rejected from ', 'feeder': 'rejected status on '}
+LOG_STAMP = re.compile(r'^\[\w+\] \[(\d+\.\d+)\]')
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory, module_ros_env):
+    """(clean run, fuzzed replay, the fuzzer's report: its batches, kinds sent, reasons)."""
+    root = tmp_path_factory.mktemp('fuzz')
+    bounds = root / 'bounds.yaml'
+    bounds.write_text(yaml.safe_dump(BOUNDS))
+    clean = run_scenario(module_ros_env, root / 'clean', '--scenario', 'paper_two_robots',
+                         '--seed', '5', '--robot-params', str(bounds), '--no-evaluate')
+    fuzzer = subprocess.Popen([sys.executable, str(FUZZER), '--bag', str(clean),
+                               '--robot', 'robot1', '--per-topic', str(PER_TOPIC),
+                               '--by-step', '400'],
+                              env=module_ros_env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert fuzzer.stdout.readline().strip() == 'input_fuzzer: ready'
+        fuzzed = run_scenario(module_ros_env, root / 'fuzzed', '--replay', str(clean),
+                              '--no-evaluate')
+        output, _ = fuzzer.communicate(timeout=120)
+    finally:
+        if fuzzer.poll() is None:
+            fuzzer.kill()
+            fuzzer.wait()
+    assert fuzzer.returncode == 0, output
+    (report,) = [line for line in output.splitlines() if line.startswith('{')]
+    (root / 'fuzzer_report.json').write_text(report)  # for a person looking at the runs
+    return clean, fuzzed, json.loads(report)
+
+
+def robot_statuses(run, robot):
+    """The robot's own statuses (forged ones carry particles = 0)."""
+    return [m for m in messages(run, f'/{robot}/status') if m.particles > 0]
+
+
+def rejections(status):
+    return dict(zip(status.rejected_reasons, map(int, status.rejected_counts)))
+
+
+def feeder_rejections(run):
+    return yaml.safe_load((run / 'run.yaml').read_text())['rejected_statuses']
+
+
+def expected(report, *topics):
+    """Rejections the fuzzer's messages on ``topics`` must cause, per reason."""
+    total = collections.Counter()
+    for topic in topics:
+        total.update(report['topics'][topic]['expected_rejections'])
+    return dict(total)
+
+
+def test_ten_thousand_garbage_messages_of_every_kind_on_each_input(runs):
+    _, _, report = runs
+    topics = report['topics']
+    sent = {topic: set(counts['sent']) for topic, counts in topics.items()}
+    assert {topic: sum(counts['sent'].values()) for topic, counts in topics.items()} == {
+        'odom': PER_TOPIC, 'observations': PER_TOPIC, 'fused': PER_TOPIC,
+        'estimates': PER_TOPIC, 'status': PER_TOPIC}
+    assert sent['odom'] == {'non_finite', 'huge', 'jump', 'sideways_jump', 'turn',
+                            'stamp_back', 'stamp_future', 'wrong_frame', 'orientation'}
+    def bad_content(bad_values):
+        return {f'{size}_{bad}' for bad in bad_values for size in ('content', 'large')}
+    assert sent['observations'] == {'wrong_robot', 'wrong_frame', 'stamp_back', 'step_repeated',
+                                    'stamp_future'} | bad_content(BAD_OBSERVATIONS)
+    assert sent['fused'] == {'wrong_frame', 'step_back'} | bad_content(BAD_ENTRIES)
+    assert sent['estimates'] == {'unknown_robot', 'no_robot', 'stamp_stale', 'stamp_future',
+                                 'old_step', 'stamp_back', 'step_huge'}
+    assert sent['status'] == {'step_ahead', 'step_huge', 'step_behind', 'wrong_robot'}
+    # Between the valid steps: in batches at many steps, ending well before the last one.
+    batch_steps = report['batch_steps']
+    assert len(batch_steps) >= 100 and batch_steps[-1] < STEPS - 50
+
+
+def test_estimates_with_garbage_equal_the_clean_run_exactly(runs):
+    clean, fuzzed, _ = runs
+    for robot in ROBOTS:
+        poses, landmarks = pose_rows(fuzzed, robot), map_rows(fuzzed, robot)
+        assert poses.shape[0] == STEPS
+        assert np.isfinite(poses).all() and np.isfinite(landmarks).all()
+        np.testing.assert_array_equal(poses, pose_rows(clean, robot))
+        np.testing.assert_array_equal(landmarks, map_rows(clean, robot))
+        statuses = robot_statuses(fuzzed, robot)
+        assert [s.step for s in statuses] == list(range(STEPS))
+        assert statuses[-1].broker_wait_timeouts == 0
+        assert (statuses[-1].fused_estimates_applied
+                == robot_statuses(clean, robot)[-1].fused_estimates_applied > 0)
+
+    def fused(run):
+        return [(m.step, [(e.landmark_id, e.x, e.y, *e.covariance) for e in m.landmarks])
+                for m in messages(run, '/fleet/fused_landmarks') if m.source == 'landmark_broker']
+    fused_maps = fused(fuzzed)
+    assert [step for step, _ in fused_maps] == list(range(STEPS))
+    assert np.isfinite([value for _, entries in fused_maps for entry in entries
+                        for value in entry]).all()
+    assert fused_maps == fused(clean)
+
+
+def test_every_garbage_message_is_rejected_once_for_the_reason_it_was_built_to_fail(runs):
+    clean, fuzzed, report = runs
+    assert rejections(robot_statuses(fuzzed, 'robot1')[-1]) == expected(
+        report, 'odom', 'observations', 'fused')
+    assert rejections(robot_statuses(fuzzed, 'robot2')[-1]) == expected(report, 'fused')
+    assert rejections(messages(fuzzed, '/landmark_broker/status')[-1]) == expected(
+        report, 'estimates')
+    assert feeder_rejections(fuzzed) == expected(report, 'status')
+    # The clean run rejected nothing: every rejection above is the garbage's.
+    for robot in ROBOTS:
+        assert rejections(robot_statuses(clean, robot)[-1]) == {}
+    assert rejections(messages(clean, '/landmark_broker/status')[-1]) == {}
+    assert feeder_rejections(clean) == {}
+
+
+def test_nodes_stay_alive_and_log_rejections_throttled(runs):
+    _, fuzzed, _ = runs
+    for node in ('robot1', 'robot2', 'landmark_broker', 'feeder', 'recorder'):
+        log = (fuzzed / 'logs' / f'{node}.log').read_text()
+        assert 'Traceback' not in log, node
+        if node in REJECTION_LINE:
+            stamps = [float(LOG_STAMP.match(line).group(1)) for line in log.splitlines()
+                      if REJECTION_LINE[node] in line]
+            assert stamps, node
+            assert all(b - a >= LOG_THROTTLE_S - 0.01 for a, b in zip(stamps, stamps[1:])), node
