@@ -62,6 +62,10 @@ ACK_TIMEOUT_S = 5.0  # at most this long [s] for subscribers to acknowledge, at 
 LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
                       # ~2 ms a call in caller inspection: too slow for a flood of bad input)
 MAX_PENDING_OBSERVATIONS = 1000
+# An observation set waiting for the odometry to reach it: stamp [s], its step, the
+# converted observations and the message's header stamp (which the outputs carry).
+PendingObservations = collections.namedtuple(
+    'PendingObservations', ('stamp', 'step', 'observations', 'header_stamp'))
 FILTER_PARAMETERS = (  # FastSlamConfig fields set from parameters of the same name
     'num_particles', 'new_landmark_weight', 'resampling', 'ess_threshold', 'resampler',
     'log_weights', 'joseph_form', 'max_landmarks', 'max_landmark_id', 'max_observation_range_m',
@@ -182,7 +186,7 @@ class FastSlamNode(Node):
 
         self.slam = None  # built at the first odometry sample, which fixes the start
         self.odometry = OdometryTrack(config.max_step_distance_m, config.max_step_rotation_rad)
-        self.pending = []  # (stamp, step, Observations) sorted by stamp
+        self.pending = []  # PendingObservations sorted by stamp
         self.last_observation_stamp = -np.inf  # [s], for ordering
         self.last_observation_time = None  # its header stamp, which the outputs carry exactly
         self.latest_odometry_time = None  # header stamp of the newest odometry accepted
@@ -275,7 +279,7 @@ class FastSlamNode(Node):
             self.reject('observation_stamp_in_future', f'stamp {stamp}')
         elif self.last_step is not None and msg.step <= self.last_step:
             self.reject('observation_step_out_of_order', f'step {msg.step} after {self.last_step}')
-        elif any(step == msg.step for _, step, _ in self.pending):
+        elif any(pending.step == msg.step for pending in self.pending):
             self.reject('observation_duplicate', f'step {msg.step}')
         else:
             try:
@@ -288,8 +292,9 @@ class FastSlamNode(Node):
             if len(self.pending) >= MAX_PENDING_OBSERVATIONS:
                 self.reject('observation_queue_overflow', 'no odometry reaches the oldest')
                 self.pending.pop(0)
-            bisect.insort(self.pending, (stamp, msg.step, observations, msg.header.stamp),
-                          key=lambda entry: entry[0])
+            bisect.insort(self.pending, PendingObservations(stamp, msg.step, observations,
+                                                            msg.header.stamp),
+                          key=lambda pending: pending.stamp)
             self.process()
 
     def on_fused(self, msg):
@@ -358,11 +363,11 @@ class FastSlamNode(Node):
         """Run the filter over every observation set the odometry now reaches."""
         while (self.slam is not None and self.awaiting_fused_step is None
                and self.check_outputs_matched()):
-            if self.pending and self.odometry.covers(self.pending[0][0]):
-                if self.pending[0][0] < self.odometry.cursor_time:
-                    stamp, step, _, _ = self.pending.pop(0)
-                    self.reject('observation_out_of_order', f'step {step} at {stamp}, before the '
-                                f'filter\'s time {self.odometry.cursor_time}')
+            if self.pending and self.odometry.covers(self.pending[0].stamp):
+                if self.pending[0].stamp < self.odometry.cursor_time:
+                    late = self.pending.pop(0)
+                    self.reject('observation_out_of_order', f'step {late.step} at {late.stamp}, '
+                                f'before the filter\'s time {self.odometry.cursor_time}')
                     continue
                 if self.should_wait_for_broker() and not self.broker_matched():
                     self.awaiting_since = self.awaiting_since or time.monotonic()
