@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Fast DDS profile of the fault test (test_reliability_faults.py), through
+<!-- Fast DDS profile of the reliability tests (run_helpers.loopback_udp_only), through
      FASTRTPS_DEFAULT_PROFILES_FILE with ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT (with
      LOCALHOST the rmw sets its own transports, shared memory included): UDPv4 on the
      loopback interface only, discovery through unicast to 127.0.0.1. No shared memory,

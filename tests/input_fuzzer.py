@@ -1,45 +1,51 @@
 """A separate process that publishes malformed inputs into a running run (a test helper).
 
-    python input_fuzzer.py --bag CLEAN_RUN --robot robot1 --per-topic 10000 --by-step 400
+    python input_fuzzer.py --bag CLEAN_RUN --robot robot1 --per-topic 10000 --by-step 400 \
+        --ready-file FILE
 
 Publishes ``--per-topic`` garbage messages on each input of the run's nodes: the robot's
 odom and landmark_observations, the fused map topic (every robot's), the broker's
-estimates topic, and the robot's status topic (the feeder's). It follows the run on
-/clock and spreads the messages over the steps up to ``--by-step``, so they are
+estimates topic, and the robot's status topic (the feeder's). It follows the robot's
+status and spreads the messages over the steps up to ``--by-step``, each topic from the
+step its subscribers are matched (the feeder, last to start, is found last), so they are
 interleaved with the valid ones. ``--bag`` is a recorded run of the same inputs: it gives
-each step's stamp (to read /clock as a step) and the robot's odometry pose.
+each step's stamp and the robot's odometry pose.
 
-Each message is built against two steps: the last one published (the clock's) and the
-last one settled, ``max_steps_ahead`` before it, which the feeder only publishes past
-once every node has finished it. Against these every message is invalid in one known
-way, so the fuzzer knows which reason its receiver must count: malformed values (NaN,
-infinite, huge, negative or enormous ids, bad covariances, very large arrays with one
-bad entry), a wrong frame or robot, or an order the real source cannot produce (stamps
-or steps at or before what is settled, or beyond anything published). A message whose
-only fault is its content carries a stamp later than anything published and a step
-past every real one, so that no order check can reject it first. A well-formed message
-claiming to be the next step of a real node is not sent: without authenticated
-transport (no DDS security in these wheels) no node can tell it from the real one.
-Forged statuses carry ``particles = 0`` and forged fused maps the source
-``input_fuzzer``, so a test can tell them from the real ones in the bag (the feeder and
-the robots do not read those fields).
+Each message is built against the last step k the robot reported (read again for every
+message), and is invalid in one known way, so the fuzzer knows which reason its receiver
+must count: malformed values (NaN, infinite, huge, negative or enormous ids, bad
+covariances, very large arrays with one bad entry), a wrong frame or robot, or an order
+the real source cannot produce: stamps or steps at or before what every receiver has
+already taken (the robot: step k; the other robot: k - 2, which it finished before the
+broker could fuse k - 1; the feeder: the robot's k - max_steps_ahead, which it had before
+publishing k), or beyond anything the feeder can have published (step k + 1000; stamps
+2.5 s, 25 steps, ahead). A message
+whose only fault is its content carries such a fresh stamp and step, so that no order
+check can reject it first. A well-formed message claiming to be the next step of a real
+node is not sent: without authenticated transport (no DDS security in these wheels) no
+node can tell it from the real one. Forged statuses carry ``particles = 0`` and forged
+fused maps the source ``input_fuzzer``, so that this process and a test can tell them
+from the real ones (the feeder and the robots do not read those fields).
 
-Prints ``input_fuzzer: ready`` once its publishers exist, then, at the end, one JSON
-object: the published step at each batch sent and, per topic, the messages sent per kind
-and the rejections expected per reason.
+``--ready-file`` is created once every input but the robot's status has its subscribers:
+a run that holds its feeder until then gets garbage from its first steps on (a replay
+without garbage runs a few hundred steps a second). Prints, at the end, one JSON object:
+the robot's step at each batch sent and, per topic, the messages sent per kind and the
+rejections expected per reason.
 Exits 1 if it could not send them all, or not every subscriber acknowledged them.
 """
 import argparse
-import bisect
 import collections
 import json
 import math
 import sys
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import rclpy
+import rclpy.executors
 from builtin_interfaces.msg import Time
 from fastslam_msgs.msg import (LandmarkEstimate, LandmarkEstimateArray, LandmarkObservation,
                                LandmarkObservationArray, RobotStatus)
@@ -48,7 +54,6 @@ from fastslam_sim.input_feeder import FEEDER_PARAMETERS
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
 STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
@@ -58,13 +63,11 @@ STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 FUSED_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        history=HistoryPolicy.KEEP_LAST)
-LATEST_CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
-                              durability=DurabilityPolicy.VOLATILE,
-                              history=HistoryPolicy.KEEP_LAST)
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
 FUSED_TOPIC = '/fleet/fused_landmarks'
-# Subscribers each garbage topic needs before sending: its node(s) and the recorder.
-REQUIRED_SUBSCRIBERS = {'odom': 2, 'observations': 2, 'fused': 3, 'estimates': 2, 'status': 2}
+# Subscribers each garbage topic needs before sending: its node(s) and the recorder (and
+# for the robot's status this process itself).
+REQUIRED_SUBSCRIBERS = {'odom': 2, 'observations': 2, 'fused': 3, 'estimates': 2, 'status': 3}
 DEFAULT_STEPS_AHEAD = next(default for name, default, _ in FEEDER_PARAMETERS
                            if name == 'max_steps_ahead')
 NAN, INF = math.nan, math.inf
@@ -110,16 +113,22 @@ BAD_ENTRIES = {
 }
 LARGE_ARRAY = 1000  # entries of a very large array (one in LARGE_EVERY messages)
 LARGE_EVERY = 50
-MAX_BATCH = 250  # messages per topic and step, well below the subscribers' queue depth
-# Past the last published step: later than anything a receiver holds (the feeder runs
-# at most a few steps ahead of this process), yet within the robots' max_stamp_lead_s
-# (5 s) of their clock, so that a stamp that is only fresh trips no order check.
+# Messages per topic and step, at most: a burst within the receivers' transport buffers
+# (one larger is partly resent up to a heartbeat period, 3 s, later: after the run moved on).
+MAX_BATCH = 40
+# Past the robot's last step: later than anything a receiver holds (the feeder is at most
+# max_steps_ahead steps ahead of the robot), yet within the robots' max_stamp_lead_s (5 s)
+# of their clock, so that a stamp that is only fresh trips no order check.
 FRESH_LEAD_S = 2.5
-STEP_LEAD = 1000  # steps past the last published one: beyond anything published
-# Odometry jumps from the last published pose, far beyond the robots' bounds (0.5 m,
-# 0.5 rad in the test) from any pose of the few steps around it.
+STEP_LEAD = 1000  # steps past the robot's last one: beyond anything published
+# First robot step to send at: by then the robots' simulated clocks surely run (a robot
+# checks no stamp against a clock that has not started, and may miss the first ones).
+FIRST_STEP = 5
+# Odometry jumps from the robot's pose at step k, beyond the robots' bounds (0.5 m, 0.5 rad
+# in the test) from its pose at any step until the stamp is no longer fresh (0.1 m and
+# 0.07 rad a step at most): late, such a message is rejected for its stamp instead.
 JUMP_M = (5.0, 100.0)
-TURN_RAD = (1.5, 2.6)
+TURN_RAD = (2.8, 3.1)
 UINT64_MAX = 2**64 - 1
 
 
@@ -153,7 +162,9 @@ class InputFuzzer:
         self.robot, self.steps, self.steps_ahead = robot, steps, steps_ahead
         self.step_stamps = [t for t, _ in steps]
         self.rng = np.random.default_rng(seed)
-        self.published = None  # last step the feeder published (its clock)
+        self.reported = None  # last step the robot reported (set while spinning)
+        self.new_report = threading.Event()
+        self.step = None  # the step k a message is built against: the last reported one
         self.sent = {topic: collections.Counter() for topic in REQUIRED_SUBSCRIBERS}
         self.expected = {topic: collections.Counter() for topic in REQUIRED_SUBSCRIBERS}
         self.publishers = {
@@ -169,22 +180,18 @@ class InputFuzzer:
                          'status': self.status}
         self.large_observations = self.plausible_observations(LARGE_ARRAY)
         self.large_entries = self.entries(LARGE_ARRAY)
-        node.create_subscription(Clock, '/clock', self.on_clock, LATEST_CLOCK_QOS)
+        node.create_subscription(RobotStatus, f'/{robot}/status', self.on_status, STREAM_QOS)
 
-    def on_clock(self, msg):
-        seconds = msg.clock.sec + msg.clock.nanosec * 1e-9
-        step = bisect.bisect_right(self.step_stamps, seconds + 1e-6) - 1
-        if step >= 0:
-            self.published = step if self.published is None else max(self.published, step)
+    def on_status(self, msg):
+        if msg.particles > 0 and (self.reported is None or msg.step > self.reported):
+            self.reported = msg.step  # the robot's, not a forged one
+            self.new_report.set()
 
-    def matched(self):
-        return all(self.publishers[topic].get_subscription_count() >= count
-                   for topic, count in REQUIRED_SUBSCRIBERS.items())
+    def done(self, per_topic):
+        return all(sum(counts.values()) >= per_topic for counts in self.sent.values())
 
-    @property
-    def settled(self):
-        """Step every node has finished: the feeder published no further step before."""
-        return self.published - self.steps_ahead
+    def matched(self, topic):
+        return self.publishers[topic].get_subscription_count() >= REQUIRED_SUBSCRIBERS[topic]
 
     def choice(self, options):
         return options[int(self.rng.integers(len(options)))]
@@ -194,6 +201,7 @@ class InputFuzzer:
 
     def publish(self, topic, count):
         for _ in range(count):
+            self.step = self.reported  # the latest: it moves on while the batch is built
             kind, reason, message = self.builders[topic]()
             self.publishers[topic].publish(message)
             self.sent[topic][kind] += 1
@@ -208,7 +216,7 @@ class InputFuzzer:
     # ---------------------------------------------------------------- builders
     # Each returns (kind, the reason its receiver must count, message).
     def odometry(self):
-        t, (x, y, th) = self.steps[self.published]
+        t, (x, y, th) = self.steps[self.step]
         fresh = t + FRESH_LEAD_S
         child = f'{self.robot}/base_link'
         quaternion = None
@@ -229,9 +237,9 @@ class InputFuzzer:
             x, y = x + distance * math.cos(angle), y + distance * math.sin(angle)
         elif kind == 'turn':
             th += self.choice([-1.0, 1.0]) * float(self.rng.uniform(*TURN_RAD))
-        elif kind == 'stamp_back':  # a settled step's own sample again, or an older one
-            back = int(min(self.rng.integers(0, 6), self.settled))
-            fresh, (x, y, th) = self.steps[self.settled - back]
+        elif kind == 'stamp_back':  # the robot's last sample again, or an older one
+            fresh, (x, y, th) = self.steps[self.step - int(min(self.rng.integers(0, 6),
+                                                                self.step))]
         elif kind == 'stamp_future':
             fresh = t + self.choice([1e3, 1e6, 1e12])
         elif kind == 'wrong_frame':
@@ -253,10 +261,10 @@ class InputFuzzer:
                 for i in self.rng.integers(0, 40, count)]
 
     def observations(self):
-        t = self.step_stamps[self.published]
+        t = self.step_stamps[self.step]
         header = Header(stamp=stamp(t + FRESH_LEAD_S), frame_id=f'{self.robot}/base_link')
         msg = LandmarkObservationArray(header=header, robot_id=self.robot,
-                                       step=self.published + STEP_LEAD)
+                                       step=self.step + STEP_LEAD)
         kind = 'large' if self.large() else self.choice([
             'content', 'content', 'wrong_robot', 'wrong_frame', 'stamp_back', 'step_repeated',
             'stamp_future'])
@@ -277,12 +285,12 @@ class InputFuzzer:
         elif kind == 'wrong_frame':
             header.frame_id = self.choice(['', 'map', 'base_link', 'robot2/base_link'])
             reason = 'observation_wrong_frame'
-        elif kind == 'stamp_back':  # not after the settled step's observations
-            back = int(min(self.rng.integers(0, 6), self.settled))
-            header.stamp = stamp(self.step_stamps[self.settled - back])
+        elif kind == 'stamp_back':  # not after the robot's last observations
+            header.stamp = stamp(self.step_stamps[self.step - int(min(self.rng.integers(0, 6),
+                                                                      self.step))])
             reason = 'observation_out_of_order'
         elif kind == 'step_repeated':
-            msg.step = self.settled - int(min(self.rng.integers(0, 6), self.settled))
+            msg.step = self.step - int(min(self.rng.integers(0, 6), self.step))
             reason = 'observation_step_out_of_order'
         else:
             header.stamp = stamp(t + self.choice([1e3, 1e6, 1e12]))
@@ -304,14 +312,14 @@ class InputFuzzer:
 
     def fused(self):
         msg = LandmarkEstimateArray(
-            header=Header(stamp=stamp(self.step_stamps[self.published]), frame_id='map'),
+            header=Header(stamp=stamp(self.step_stamps[self.step]), frame_id='map'),
             source='input_fuzzer')
         kinds = ['content', 'content', 'wrong_frame']
-        if self.settled >= 1:
+        if self.step >= 3:
             kinds.append('step_back')
         kind = 'large' if self.large() else self.choice(kinds)
         if kind in ('content', 'large'):  # a step past every real map: only an entry is bad
-            msg.step = self.choice([self.published + STEP_LEAD, UINT64_MAX])
+            msg.step = self.choice([self.step + STEP_LEAD, UINT64_MAX])
             bad = self.choice(list(BAD_ENTRIES))
             entries = (list(self.large_entries) if kind == 'large'
                        else self.entries(int(self.rng.integers(5))))
@@ -320,18 +328,18 @@ class InputFuzzer:
             return f'{kind}_{bad}', 'fused_' + BAD_ENTRIES[bad][1], msg
         msg.landmarks = self.entries(int(self.rng.integers(0, 4)))
         if kind == 'wrong_frame':
-            msg.step = self.published + STEP_LEAD
+            msg.step = self.step + STEP_LEAD
             msg.header.frame_id = self.choice(['', 'robot1/odom', 'world'])
             return kind, 'fused_wrong_frame', msg
-        # Every robot applied the settled step's map: an older one is out of order.
-        msg.step = self.settled - 1 - int(min(self.rng.integers(0, 40), self.settled - 1))
+        # Every robot applied the map of step k - 2: an older one is out of order.
+        msg.step = self.step - 3 - int(min(self.rng.integers(0, 40), self.step - 3))
         return kind, 'fused_out_of_order', msg
 
     def estimates(self):
-        t, settled_t = self.step_stamps[self.published], self.step_stamps[self.settled]
+        t = self.step_stamps[self.step]
         msg = LandmarkEstimateArray(header=Header(stamp=stamp(t), frame_id='map'),
                                     source=self.choice([self.robot, 'robot2']),
-                                    step=self.published + STEP_LEAD)
+                                    step=self.step + STEP_LEAD)
         # Some entries are bad too: the whole message is rejected, and counted, once.
         entries = self.entries(int(self.rng.integers(0, 4)))
         if self.rng.random() < 0.5:
@@ -341,7 +349,7 @@ class InputFuzzer:
         msg.landmarks = entries
         kinds = ['unknown_robot', 'no_robot', 'stamp_stale', 'stamp_future', 'stamp_back',
                  'step_huge']
-        if self.settled >= 1:
+        if self.step >= 1:
             kinds.append('old_step')
         kind = self.choice(kinds)
         if kind == 'unknown_robot':
@@ -355,12 +363,11 @@ class InputFuzzer:
         elif kind == 'stamp_future':
             msg.header.stamp = stamp(t + self.choice([100.0, 1e6]))
             reason = 'stamp_in_future'
-        elif kind == 'old_step':  # the broker has both robots' settled step
-            msg.header.stamp = stamp(settled_t)
-            msg.step = self.settled - 1 - int(min(self.rng.integers(0, 30), self.settled - 1))
+        elif kind == 'old_step':  # the broker fused step k: it has both robots' reports of it
+            msg.step = self.step - 1 - int(min(self.rng.integers(0, 30), self.step - 1))
             reason = 'step_out_of_order'
-        else:  # a later step stamped before the settled step's report (any step number)
-            msg.header.stamp = stamp(settled_t - 0.5)
+        else:  # a later step stamped before the robots' reports of step k (any step number)
+            msg.header.stamp = stamp(t - 0.5)
             if kind == 'step_huge':
                 msg.step = UINT64_MAX
             reason = 'stamp_out_of_order'
@@ -371,21 +378,58 @@ class InputFuzzer:
                           effective_sample_size=self.choice(BAD_NUMBERS),
                           steps_processed=int(self.rng.integers(0, 2**63)))
         kinds = ['step_ahead', 'step_huge', 'wrong_robot']
-        if self.settled >= 1:
+        if self.step > self.steps_ahead:
             kinds.append('step_behind')
         kind = self.choice(kinds)
         if kind == 'step_ahead':
-            msg.step = self.published + STEP_LEAD + int(self.rng.integers(0, 1000))
+            msg.step = self.step + STEP_LEAD + int(self.rng.integers(0, 1000))
         elif kind == 'step_huge':
             msg.step = UINT64_MAX
         elif kind == 'wrong_robot':
             msg.robot_id = self.choice(['robot2', '', 'robot1/status'])
-            msg.step = self.settled
-        else:  # the feeder counted the settled step from every robot
-            msg.step = self.settled - 1 - int(min(self.rng.integers(0, 20), self.settled - 1))
+            msg.step = self.step
+        else:  # the feeder had the robot's step k - max_steps_ahead before publishing k
+            below = self.step - self.steps_ahead - 1
+            msg.step = below - int(min(self.rng.integers(0, 20), below))
         reason = {'step_ahead': 'status_step_ahead', 'step_huge': 'status_step_ahead',
                   'wrong_robot': 'status_wrong_robot', 'step_behind': 'status_step_behind'}[kind]
         return kind, reason, msg
+
+
+def send_during_run(fuzzer, args):
+    """Send batches as the robot reports steps, until all are sent or the run is over.
+
+    Returns
+    -------
+    list of int
+        The robot's step at each batch.
+    """
+    batch_steps = []
+    first_step = {}  # topic -> the robot's step when it was first matched
+    deadline = time.monotonic() + args.timeout_s
+    reported_at = time.monotonic()
+    while not fuzzer.done(args.per_topic) and time.monotonic() < deadline:
+        if args.ready_file and not args.ready_file.exists() and all(
+                fuzzer.matched(topic) for topic in fuzzer.sent if topic != 'status'):
+            args.ready_file.touch()
+        if not fuzzer.new_report.wait(timeout=0.05):  # (and look at the matching again)
+            if batch_steps and time.monotonic() - reported_at > args.idle_s:
+                break  # the run is over
+            continue
+        fuzzer.new_report.clear()
+        reported_at, step = time.monotonic(), fuzzer.reported
+        ready = [topic for topic in fuzzer.sent if fuzzer.matched(topic)]
+        if step < FIRST_STEP or not ready:
+            continue
+        for topic in ready:
+            # Due by now: the share of the steps from its first one to --by-step gone by
+            # (the robot can take several steps while this process builds a batch).
+            first = first_step.setdefault(topic, step)
+            share = min((step - first + 1) / max(args.by_step - first + 1, 1), 1.0)
+            due = math.ceil(args.per_topic * share) - sum(fuzzer.sent[topic].values())
+            fuzzer.publish(topic, min(max(due, 0), MAX_BATCH))
+        batch_steps.append(step)
+    return batch_steps
 
 
 def main():
@@ -398,35 +442,26 @@ def main():
     parser.add_argument('--max-steps-ahead', type=int, default=DEFAULT_STEPS_AHEAD,
                         help="the feeder's max_steps_ahead (default: its default, %(default)s)")
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--ready-file', type=Path,
+                        help="created once every input but the robot's status is matched")
     parser.add_argument('--idle-s', type=float, default=15.0,
-                        help='give up when no new step was published for this long [s]')
+                        help='give up when the robot reported no new step for this long [s]')
     parser.add_argument('--timeout-s', type=float, default=600.0)
     args = parser.parse_args()
     steps = recorded_steps(args.bag, args.robot)
     rclpy.init()
     node = rclpy.create_node('input_fuzzer')
     fuzzer = InputFuzzer(node, args.robot, steps, args.max_steps_ahead, args.seed)
-    print('input_fuzzer: ready', flush=True)
-    deadline = time.monotonic() + args.timeout_s
-    sent_at_step, idle_since = None, time.monotonic()
-    batch_steps = []  # the published step at each batch
-
-    def done():
-        return all(sum(counts.values()) >= args.per_topic for counts in fuzzer.sent.values())
-    while not done() and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
-        if (fuzzer.published is None or fuzzer.published == sent_at_step
-                or fuzzer.settled < 0 or not fuzzer.matched()):
-            if sent_at_step is not None and time.monotonic() - idle_since > args.idle_s:
-                break  # the run is over
-            continue
-        sent_at_step, idle_since = fuzzer.published, time.monotonic()
-        batch_steps.append(sent_at_step)
-        steps_left = max(args.by_step - fuzzer.published, 1)
-        for topic, counts in fuzzer.sent.items():
-            left = args.per_topic - sum(counts.values())
-            fuzzer.publish(topic, min(math.ceil(left / steps_left), MAX_BATCH))
-    acknowledged = fuzzer.all_acknowledged(timeout_s=60.0)
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin)  # takes the statuses meanwhile
+    spinner.start()
+    try:
+        batch_steps = send_during_run(fuzzer, args)
+        acknowledged = fuzzer.all_acknowledged(timeout_s=60.0)
+    finally:
+        executor.shutdown()
+        spinner.join()
     print(json.dumps({
         'batch_steps': batch_steps,
         'topics': {topic: {'sent': dict(fuzzer.sent[topic]),
@@ -434,7 +469,7 @@ def main():
                    for topic in fuzzer.sent}}), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
-    return 0 if done() and acknowledged else 1
+    return 0 if fuzzer.done(args.per_topic) and acknowledged else 1
 
 
 if __name__ == '__main__':

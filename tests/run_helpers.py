@@ -7,6 +7,22 @@ from fastslam_sim.bag_io import read_messages
 from fastslam_sim.launcher import executable
 
 
+LOOPBACK_UDP_ONLY_PROFILE = Path(__file__).with_name('fastdds_loopback_udp_only.xml')
+
+
+def loopback_udp_only(ros_env):
+    """The environment with Fast DDS on UDP over loopback only: no shared memory.
+
+    The rmw sets its own transports, shared memory included, for
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (whatever FASTDDS_BUILTIN_TRANSPORTS says), so
+    the range is left to the profile (fastdds_loopback_udp_only.xml). Seen here over shared
+    memory: a SIGKILLed process left its port's lock held and another process blocked for
+    good publishing to it; in a run flooded with garbage one process stopped receiving.
+    """
+    return dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE='SYSTEM_DEFAULT',
+                FASTRTPS_DEFAULT_PROFILES_FILE=str(LOOPBACK_UDP_ONLY_PROFILE))
+
+
 def run_scenario(ros_env, out, *arguments, timeout_s=600):
     """``run_scenario ... --out out`` on the test's domain; returns the run folder."""
     result = subprocess.run([executable('fastslam_sim', 'run_scenario'), *arguments,

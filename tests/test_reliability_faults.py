@@ -16,12 +16,11 @@ that went without fusion outside the fault.
 - The broker killed after step 150: the robots go on alone. Restarted after step 250,
   fusion resumes.
 
-The runs use UDPv4 on the loopback interface only (fastdds_loopback_udp_only.xml). With
-Fast DDS's shared memory (which the rmw adds for ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
-whatever FASTDDS_BUILTIN_TRANSPORTS says) a process SIGKILLed while it holds the lock of
-its shared-memory port leaves it held: seen here, the simulator then blocked for good in
-a publish to the killed broker (in SharedMemManager::Port::regenerate_port), and the
-dead ports stay in /dev/shm until `fastdds shm clean`.
+The runs use UDP over loopback only (run_helpers.loopback_udp_only). With Fast DDS's
+shared memory a process SIGKILLed while it holds the lock of its shared-memory port
+leaves it held: seen here, the simulator then blocked for good in a publish to the killed
+broker (in SharedMemManager::Port::regenerate_port), and the dead ports stay in /dev/shm
+until `fastdds shm clean`.
 """
 import re
 import shlex
@@ -34,7 +33,7 @@ import yaml
 from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path
 from fastslam_sim.launcher import Launcher, executable
 from landmark_broker.broker_node import PARAMETERS as BROKER_PARAMETERS
-from run_helpers import messages
+from run_helpers import loopback_udp_only, messages
 
 SCENARIO = load_scenario(shipped_scenario_path('eight_robots'))
 ROBOTS = tuple(robot.name for robot in SCENARIO.robots)
@@ -44,10 +43,6 @@ STALENESS_TIMEOUT_S = next(default for name, default, _ in BROKER_PARAMETERS
                            if name == 'staleness_timeout_s')  # run_scenario keeps it
 SYNC_TIMEOUT_S = 6.0
 REPORTS_SPREAD_S = 0.5  # robots' reports are at most this far apart (the feeder's window)
-LOOPBACK_UDP_ONLY = {  # see the module docstring
-    'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
-    'FASTRTPS_DEFAULT_PROFILES_FILE': str(Path(__file__).with_name(
-        'fastdds_loopback_udp_only.xml'))}
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
 FUSED_TOPIC = '/fleet/fused_landmarks'
 BROKER_STATUS_TOPIC = '/landmark_broker/status'
@@ -70,7 +65,7 @@ def run_with_faults(root, env, node, kill_at, restart_at):
         restarted, {'kill': step, 'start': step}: the last step published, by the
         runner's progress lines, when the test acted: a lower bound).
     """
-    env = dict(env, **LOOPBACK_UDP_ONLY)
+    env = loopback_udp_only(env)
     nodes = Launcher(root / 'external', env)
     restarted = f'{node}_restarted'
     faults, printed, command = {}, [], None

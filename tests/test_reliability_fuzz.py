@@ -5,14 +5,16 @@ robots and a fresh broker (run_scenario --replay, same parameters and seeds) whi
 input_fuzzer.py, another process, publishes 10,000 garbage messages on each of robot1's
 odom and landmark_observations, the fused map topic (both robots read it), the broker's
 estimates topic and robot1's status topic (the bag player's lockstep input), spread over
-steps 2-400 of the 500. Each garbage message is built to fail one check, so the test
-knows the reason its receiver must count. Garbage is rejected before it reaches the
+the steps up to 400 of the 500 (robot1's status from when the player, the last node to
+start, is matched). Each garbage message is built to fail one check, so the test knows
+the reason its receiver must count. Garbage is rejected before it reaches the
 filter, without using its random numbers, so the estimates must equal the clean run's
-exactly (tolerance zero).
+exactly (tolerance zero). The runs use UDP over loopback only (see loopback_udp_only).
 """
 import collections
 import json
 import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -21,7 +23,7 @@ import numpy as np
 import pytest
 import yaml
 from input_fuzzer import BAD_ENTRIES, BAD_OBSERVATIONS
-from run_helpers import map_rows, messages, pose_rows, run_scenario
+from run_helpers import loopback_udp_only, map_rows, messages, pose_rows, run_scenario
 
 FUZZER = Path(__file__).resolve().parent / 'input_fuzzer.py'
 ROBOTS = ('robot1', 'robot2')
@@ -31,6 +33,7 @@ PER_TOPIC = 10000
 # 0.07 rad per step.
 BOUNDS = {'max_step_distance_m': 0.5, 'max_step_rotation_rad': 0.5}
 LOG_THROTTLE_S = 5.0
+LOG_STAMP_JITTER_S = 0.1  # a line's stamp is taken after the node's throttle check
 # A rejection line of each node and its wall-clock stamp (rcutils' console format).
 REJECTION_LINE = {'robot1': 'rejected input (', 'robot2': 'rejected input (',
                   'landmark_broker': 'rejected from ', 'feeder': 'rejected status on '}
@@ -41,17 +44,23 @@ LOG_STAMP = re.compile(r'^\[\w+\] \[(\d+\.\d+)\]')
 def runs(tmp_path_factory, module_ros_env):
     """(clean run, fuzzed replay, the fuzzer's report: its batches, kinds sent, reasons)."""
     root = tmp_path_factory.mktemp('fuzz')
+    env = loopback_udp_only(module_ros_env)
     bounds = root / 'bounds.yaml'
     bounds.write_text(yaml.safe_dump(BOUNDS))
-    clean = run_scenario(module_ros_env, root / 'clean', '--scenario', 'paper_two_robots',
+    clean = run_scenario(env, root / 'clean', '--scenario', 'paper_two_robots',
                          '--seed', '5', '--robot-params', str(bounds), '--no-evaluate')
+    matched = root / 'fuzzer_matched'
     fuzzer = subprocess.Popen([sys.executable, str(FUZZER), '--bag', str(clean),
                                '--robot', 'robot1', '--per-topic', str(PER_TOPIC),
-                               '--by-step', '400'],
-                              env=module_ros_env, stdout=subprocess.PIPE, text=True)
+                               '--by-step', '400', '--ready-file', str(matched)],
+                              env=env, stdout=subprocess.PIPE, text=True)
+    # The player starts once the fuzzer is matched with the other nodes (it would run a
+    # few hundred steps before the fuzzer found it and them otherwise).
+    hold = shlex.join(['sh', '-c', 'until [ -e "$0" ]; do sleep 0.05; done; exec "$@"',
+                       str(matched)])
     try:
-        assert fuzzer.stdout.readline().strip() == 'input_fuzzer: ready'
-        fuzzed = run_scenario(module_ros_env, root / 'fuzzed', '--replay', str(clean),
+        fuzzed = run_scenario(env, root / 'fuzzed', '--replay', str(clean),
+                              '--node-prefix', f'feeder={hold}', '--timeout-s', '300',
                               '--no-evaluate')
         output, _ = fuzzer.communicate(timeout=120)
     finally:
@@ -71,6 +80,13 @@ def robot_statuses(run, robot):
 
 def rejections(status):
     return dict(zip(status.rejected_reasons, map(int, status.rejected_counts)))
+
+
+def path(run, robot):
+    """The robot's last published path: (stamp, x, y, qz, qw) of every step's pose."""
+    return [(p.header.stamp.sec, p.header.stamp.nanosec, p.pose.position.x, p.pose.position.y,
+             p.pose.orientation.z, p.pose.orientation.w)
+            for p in messages(run, f'/{robot}/path')[-1].poses]
 
 
 def feeder_rejections(run):
@@ -111,9 +127,15 @@ def test_estimates_with_garbage_equal_the_clean_run_exactly(runs):
     clean, fuzzed, _ = runs
     for robot in ROBOTS:
         poses, landmarks = pose_rows(fuzzed, robot), map_rows(fuzzed, robot)
-        assert poses.shape[0] == STEPS
         assert np.isfinite(poses).all() and np.isfinite(landmarks).all()
-        np.testing.assert_array_equal(poses, pose_rows(clean, robot))
+        # Each pose recorded equals the clean run's at its stamp. The recorder, loaded by
+        # the garbage, can miss a sample of the pose topic (depth 10); the path (latched,
+        # depth 100) holds every step's pose.
+        clean_poses = {row[0]: row for row in pose_rows(clean, robot)}
+        assert len(poses) >= 0.98 * STEPS
+        for row in poses:
+            np.testing.assert_array_equal(row, clean_poses[row[0]])
+        assert path(fuzzed, robot) == path(clean, robot)
         np.testing.assert_array_equal(landmarks, map_rows(clean, robot))
         statuses = robot_statuses(fuzzed, robot)
         assert [s.step for s in statuses] == list(range(STEPS))
@@ -155,4 +177,5 @@ def test_nodes_stay_alive_and_log_rejections_throttled(runs):
             stamps = [float(LOG_STAMP.match(line).group(1)) for line in log.splitlines()
                       if REJECTION_LINE[node] in line]
             assert stamps, node
-            assert all(b - a >= LOG_THROTTLE_S - 0.01 for a, b in zip(stamps, stamps[1:])), node
+            assert all(b - a >= LOG_THROTTLE_S - LOG_STAMP_JITTER_S
+                       for a, b in zip(stamps, stamps[1:])), node
