@@ -7,9 +7,9 @@ odom and landmark_observations, the fused map topic (both robots read it), the b
 estimates topic and robot1's status topic (the bag player's lockstep input), spread over
 the steps up to 400 of the 500 (robot1's status from when the player, the last node to
 start, is matched). Each garbage message is built to fail one check, so the test knows
-the reason its receiver must count. Garbage is rejected before it reaches the
-filter, without using its random numbers, so the estimates must equal the clean run's
-exactly (tolerance zero). The runs use UDP over loopback only (see loopback_udp_only).
+the reason its receiver must count. Garbage is rejected before it reaches the filter,
+without using its random numbers, so the estimates must equal the clean run's exactly
+(tolerance zero). The runs use UDP over loopback only (see loopback_udp_only).
 """
 import collections
 import json
@@ -83,7 +83,7 @@ def rejections(status):
 
 
 def path(run, robot):
-    """The robot's last published path: (stamp, x, y, qz, qw) of every step's pose."""
+    """The robot's last published path: (sec, nanosec, x, y, qz, qw) of every step's pose."""
     return [(p.header.stamp.sec, p.header.stamp.nanosec, p.pose.position.x, p.pose.position.y,
              p.pose.orientation.z, p.pose.orientation.w)
             for p in messages(run, f'/{robot}/path')[-1].poses]
@@ -110,6 +110,7 @@ def test_ten_thousand_garbage_messages_of_every_kind_on_each_input(runs):
         'estimates': PER_TOPIC, 'status': PER_TOPIC}
     assert sent['odom'] == {'non_finite', 'huge', 'jump', 'sideways_jump', 'turn',
                             'stamp_back', 'stamp_future', 'wrong_frame', 'orientation'}
+
     def bad_content(bad_values):
         return {f'{size}_{bad}' for bad in bad_values for size in ('content', 'large')}
     assert sent['observations'] == {'wrong_robot', 'wrong_frame', 'stamp_back', 'step_repeated',
