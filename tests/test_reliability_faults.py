@@ -176,7 +176,9 @@ def test_a_restarted_robot_gets_the_current_fused_map_and_continues(robot_fault)
     restart = restart_index(statuses)
     before, after = statuses[:restart], statuses[restart:]
     assert [s.step for s in before] == list(range(len(before)))
-    assert faults['kill'] <= len(before) < faults['start']
+    # (Up to the kill: the statuses a SIGKILLed robot had sent but the recorder, lagging
+    # under load, had not acknowledged died with it, so fewer can be in the bag.)
+    assert 0 < len(before) < faults['start']
     first = after[0]
     assert first.step >= faults['start']
     assert [s.step for s in after] == list(range(first.step, STEPS))  # then every step
@@ -207,12 +209,15 @@ def test_robots_go_on_alone_while_the_broker_is_down_and_fusion_resumes_after_it
         statuses = robot_statuses(run, robot)
         assert [s.step for s in statuses] == list(range(STEPS)), robot
         assert statuses[-1].broker_wait_timeouts >= 1
-        # Alone from the old broker's last map (which may reach a robot but not the
-        # recorder) until the new one was started: no step waited for an answer, no fused
-        # estimate came.
-        alone = statuses[last_old + 2:faults['start']]
+        # Alone from its first wait timeout after the old broker's last recorded map (the
+        # killed broker's last maps can reach a robot but not a lagging recorder) until the
+        # new one was started: no step waited for an answer, no fused estimate came.
+        timeouts_before = statuses[last_old].broker_wait_timeouts
+        went_alone = next(step for step in range(last_old, STEPS)
+                          if statuses[step].broker_wait_timeouts > timeouts_before)
+        alone = statuses[went_alone + 1:faults['start']]
         assert all(s.fusion_round_trip_ms == 0.0 for s in alone), robot
-        assert (statuses[last_old + 1].fused_estimates_applied
+        assert (statuses[went_alone].fused_estimates_applied
                 == alone[-1].fused_estimates_applied), robot
         # Once the new broker answers, synchronous with it again.
         resumed = next(i for i in range(faults['start'], STEPS)
