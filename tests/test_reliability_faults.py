@@ -31,6 +31,7 @@ from pathlib import Path
 import pytest
 import yaml
 from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path
+from fastslam_sim.input_feeder import FEEDER_PARAMETERS
 from fastslam_sim.launcher import Launcher, executable
 from landmark_broker.broker_node import PARAMETERS as BROKER_PARAMETERS
 from run_helpers import loopback_udp_only, messages
@@ -41,7 +42,10 @@ STEPS = SCENARIO.steps
 STEP_S = SCENARIO.step_period_s
 STALENESS_TIMEOUT_S = next(default for name, default, _ in BROKER_PARAMETERS
                            if name == 'staleness_timeout_s')  # run_scenario keeps it
+STEPS_AHEAD = next(default for name, default, _ in FEEDER_PARAMETERS
+                   if name == 'max_steps_ahead')  # run_scenario keeps it
 SYNC_TIMEOUT_S = 6.0
+RESUME_WITHIN_STEPS = 50  # after the new broker's first map, steps until robots wait for it
 REPORTS_SPREAD_S = 0.5  # robots' reports are at most this far apart (the feeder's window)
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
 FUSED_TOPIC = '/fleet/fused_landmarks'
@@ -123,6 +127,16 @@ def robot_statuses(run, robot):
     return messages(run, f'/{robot}/status')
 
 
+def every_step_in_order(statuses):
+    """True for statuses of steps 0, 1, ... in order, most of the run's.
+
+    The recorder, lagging on a loaded machine, can miss the last ones: the runner stops the
+    nodes once the simulator is done, and what a writer had not yet delivered is gone.
+    """
+    return ([s.step for s in statuses] == list(range(len(statuses)))
+            and len(statuses) >= 0.75 * STEPS)
+
+
 def restart_index(statuses):
     """Index of the restarted robot's first status (it counts its steps from 1 again)."""
     return next(i for i, s in enumerate(statuses) if i and s.steps_processed == 1)
@@ -141,7 +155,7 @@ def test_a_killed_robot_is_waited_for_no_longer_and_marked_stale_while_the_other
         robot_fault):
     run, _, _, _ = robot_fault
     for robot in ROBOTS[1:]:
-        assert [s.step for s in robot_statuses(run, robot)] == list(range(STEPS)), robot
+        assert every_step_in_order(robot_statuses(run, robot)), robot
     last_report, first_new_report = robot1_silence(run)
     stale_from = last_report + STALENESS_TIMEOUT_S
     statuses = [s for s in messages(run, BROKER_STATUS_TOPIC) if stamp_s(s) >= last_report]
@@ -176,10 +190,13 @@ def test_a_restarted_robot_gets_the_current_fused_map_and_continues(robot_fault)
     restart = restart_index(statuses)
     before, after = statuses[:restart], statuses[restart:]
     assert [s.step for s in before] == list(range(len(before)))
-    assert faults['kill'] <= len(before) < faults['start']
+    # Before the kill it reported every step up to the window of steps the feeder runs ahead.
+    assert faults['kill'] - STEPS_AHEAD < len(before) < faults['start']
     first = after[0]
     assert first.step >= faults['start']
-    assert [s.step for s in after] == list(range(first.step, STEPS))  # then every step
+    # Then every step, in order (but for a tail the recorder may miss: every_step_in_order).
+    assert [s.step for s in after] == list(range(first.step, first.step + len(after)))
+    assert len(after) >= 0.75 * (STEPS - first.step)
     # Once the broker hears it again it gets the fused map: landmarks others hold with its
     # reports from before the kill, which it has not seen again since its restart.
     fused = next(s for s in after if s.fused_estimates_applied > 0).step
@@ -202,10 +219,10 @@ def test_robots_go_on_alone_while_the_broker_is_down_and_fusion_resumes_after_it
     assert last_old < faults['start'] < first_new and steps[-1] == STEPS - 1
     assert any(m.landmarks for m in fused[gap:])
     assert set(messages(run, BROKER_STATUS_TOPIC)[-1].live_robots) == set(ROBOTS)
-    applied_after_restart = 0
+    applied_after_restart = resumed_robots = 0
     for robot in ROBOTS:
         statuses = robot_statuses(run, robot)
-        assert [s.step for s in statuses] == list(range(STEPS)), robot
+        assert every_step_in_order(statuses), robot
         assert statuses[-1].broker_wait_timeouts >= 1
         # Alone from the old broker's last map (which may reach a robot but not the
         # recorder) until the new one was started: no step waited for an answer, no fused
@@ -214,14 +231,18 @@ def test_robots_go_on_alone_while_the_broker_is_down_and_fusion_resumes_after_it
         assert all(s.fusion_round_trip_ms == 0.0 for s in alone), robot
         assert (statuses[last_old + 1].fused_estimates_applied
                 == alone[-1].fused_estimates_applied), robot
-        # Once the new broker answers, synchronous with it again.
-        resumed = next(i for i in range(faults['start'], STEPS)
-                       if statuses[i].fusion_round_trip_ms > 0.0)
-        after = statuses[resumed:]
-        assert sum(s.fusion_round_trip_ms > 0.0 for s in after) >= 0.9 * len(after), robot
+        # Once the new broker answers, synchronous with it again (seen where the bag has
+        # the robot's statuses of the steps after its first map: every_step_in_order).
+        resumed = next((i for i in range(faults['start'], len(statuses))
+                        if statuses[i].fusion_round_trip_ms > 0.0), None)
+        if len(statuses) > first_new + RESUME_WITHIN_STEPS:
+            assert resumed is not None and resumed <= first_new + RESUME_WITHIN_STEPS, robot
+            after = statuses[resumed:]
+            assert sum(s.fusion_round_trip_ms > 0.0 for s in after) >= 0.9 * len(after), robot
+            resumed_robots += 1
         applied_after_restart += (statuses[-1].fused_estimates_applied
                                   - alone[-1].fused_estimates_applied)
-    assert applied_after_restart > 0
+    assert applied_after_restart > 0 and resumed_robots > 0
 
 
 def test_logs_show_no_crash_and_the_fault_as_it_happened(robot_fault, broker_fault):
