@@ -41,26 +41,27 @@ def main():
             message_class(type_name.removesuffix('@latched')), topic,
             lambda _msg, t=topic: counts.__setitem__(t, counts[t] + 1), qos))
     until = {t: int(c) for t, _, c in (u.rpartition(':') for u in args.until)}
-    graph_of = {}  # topic -> what the graph said once its first message had come
+    graph_of = {}  # topic -> the graph's entry, last read while its publishers were known
 
     def look_at_graph(topic):
-        # While a message has just come, its publisher is surely still there (a node that
-        # has finished may leave the graph before the counts are complete).
-        types = dict(node.get_topic_names_and_types()).get(topic, [])
-        graph_of[topic] = {'types': types, 'publishers': [
-            {'node': p.node_name, 'reliability': p.qos_profile.reliability.name,
-             'durability': p.qos_profile.durability.name, 'depth': p.qos_profile.depth}
-            for p in node.get_publishers_info_by_topic(topic)]}
+        publishers = node.get_publishers_info_by_topic(topic)
+        if topic in graph_of and (not publishers or any(
+                p.node_name == '_NODE_NAME_UNKNOWN_' for p in publishers)):
+            return  # gone (a node that has finished) or not fully known yet: keep the last
+        graph_of[topic] = {
+            'types': dict(node.get_topic_names_and_types()).get(topic, []),
+            'publishers': [{'node': p.node_name, 'reliability': p.qos_profile.reliability.name,
+                            'durability': p.qos_profile.durability.name,
+                            'depth': p.qos_profile.depth} for p in publishers]}
 
     deadline = time.monotonic() + args.seconds
     while time.monotonic() < deadline and any(counts[t] < c for t, c in until.items()):
         rclpy.spin_once(node, timeout_sec=0.05)
         for topic in counts:
-            if counts[topic] and topic not in graph_of:
+            if counts[topic]:  # a message came: its publisher is on the graph
                 look_at_graph(topic)
     for topic in counts:
-        if topic not in graph_of:
-            look_at_graph(topic)
+        look_at_graph(topic)
     report = {topic: {'count': counts[topic], **graph_of[topic]} for topic in counts}
     print(json.dumps(report), flush=True)
     node.destroy_node()
