@@ -26,6 +26,7 @@ from input_fuzzer import BAD_ENTRIES, BAD_OBSERVATIONS
 from run_helpers import loopback_udp_only, map_rows, messages, pose_rows, run_scenario
 
 FUZZER = Path(__file__).resolve().parent / 'input_fuzzer.py'
+NICE_LOWEST = 'nice -n 19'
 ROBOTS = ('robot1', 'robot2')
 STEPS = 500
 PER_TOPIC = 10000
@@ -55,12 +56,17 @@ def runs(tmp_path_factory, module_ros_env):
                                '--by-step', '400', '--ready-file', str(matched)],
                               env=env, stdout=subprocess.PIPE, text=True)
     # The player starts once the fuzzer is matched with the other nodes (it would run a
-    # few hundred steps before the fuzzer found it and them otherwise).
+    # few hundred steps before the fuzzer found it and them otherwise). The nodes under
+    # test run at the lowest CPU priority: on a quiet machine they are faster than the
+    # fuzzer can build its 50,000 messages, and the run would end before it is done.
+    # (Synchronous: their estimates do not depend on their speed.)
     hold = shlex.join(['sh', '-c', 'until [ -e "$0" ]; do sleep 0.05; done; exec "$@"',
-                       str(matched)])
+                       str(matched), *NICE_LOWEST.split()])
+    niced = [f'--node-prefix={node}={NICE_LOWEST}'
+             for node in (*ROBOTS, 'landmark_broker')]
     try:
         fuzzed = run_scenario(env, root / 'fuzzed', '--replay', str(clean),
-                              '--node-prefix', f'feeder={hold}', '--timeout-s', '300',
+                              '--node-prefix', f'feeder={hold}', *niced, '--timeout-s', '300',
                               '--no-evaluate')
         output, _ = fuzzer.communicate(timeout=120)
     finally:
