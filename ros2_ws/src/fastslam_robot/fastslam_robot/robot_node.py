@@ -46,6 +46,10 @@ from .core.odometry import OdometryTrack
 # Per-step streams: inputs, status, estimates, pose, particles.
 STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# Inputs as read: a reader's KEEP_LAST history drops its oldest sample when the node falls
+# behind by more, so it is deep (a flood of bad input must not push valid input out).
+INPUT_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Latest state for late joiners (viewers, a restarted robot), sent every step: the map,
 # and the broker's fused map (a restarted robot gets it at once).
 LATCHED_STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
@@ -219,9 +223,9 @@ class FastSlamNode(Node):
                 LandmarkEstimateArray, value('estimates_topic'), STREAM_QOS)
             self.create_subscription(LandmarkEstimateArray, self.fused_topic, self.on_fused,
                                      LATCHED_STREAM_QOS)
-        self.create_subscription(Odometry, 'odom', self.on_odometry, STREAM_QOS)
+        self.create_subscription(Odometry, 'odom', self.on_odometry, INPUT_QOS)
         self.create_subscription(LandmarkObservationArray, 'landmark_observations',
-                                 self.on_observations, STREAM_QOS)
+                                 self.on_observations, INPUT_QOS)
         # Wall-time timeouts need a steady clock: simulated time stands still while waiting.
         self.create_timer(0.05, self.check_holds, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(

@@ -34,6 +34,10 @@ from .core import FUSION_STRATEGIES, BrokerConfig, LandmarkBroker
 # be re-sent. See fastslam_robot's robot_node for the measurements.
 STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# The robots' reports as read: deep, so that a flood of bad reports cannot push valid ones
+# out of the reader's history while the node is behind.
+INPUT_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # The fused map, sent every step, latched for late joiners (a restarted robot).
 LATCHED_STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                                 durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -144,7 +148,7 @@ class LandmarkBrokerNode(Node):
             return
         self.destroy_timer(self.matching_timer)
         self.create_subscription(LandmarkEstimateArray, self.estimates_topic, self.on_estimates,
-                                 STREAM_QOS)
+                                 INPUT_QOS)
 
     def now_s(self):
         return self.get_clock().now().nanoseconds * 1e-9
