@@ -6,7 +6,8 @@ input_fuzzer.py, another process, publishes 10,000 garbage messages on each of r
 odom and landmark_observations, the fused map topic (both robots read it), the broker's
 estimates topic and robot1's status topic (the bag player's lockstep input), spread over
 the steps up to 400 of the 500 (robot1's status from when the player, the last node to
-start, is matched). Each garbage message is built to fail one check, so the test knows
+start, is matched). The replay is synchronous and capped at RATE_HZ steps per second, so
+that the fuzzer has the time to build its messages whatever the machine's speed. Each garbage message is built to fail one check, so the test knows
 the reason its receiver must count. Garbage is rejected before it reaches the filter,
 without using its random numbers, so the estimates must equal the clean run's exactly
 (tolerance zero). The runs use UDP over loopback only (see loopback_udp_only).
@@ -26,10 +27,12 @@ from input_fuzzer import BAD_ENTRIES, BAD_OBSERVATIONS
 from run_helpers import loopback_udp_only, map_rows, messages, pose_rows, run_scenario
 
 FUZZER = Path(__file__).resolve().parent / 'input_fuzzer.py'
-NICE_LOWEST = 'nice -n 19'
 ROBOTS = ('robot1', 'robot2')
 STEPS = 500
 PER_TOPIC = 10000
+# 40 s to step 400, 1,250 messages per second from the fuzzer: here it kept to its schedule
+# at this cap and at 25 Hz (where the run, loaded by the garbage, made 11 steps/s).
+RATE_HZ = 10.0
 # Odometry jumps of the garbage exceed these; the scenario's controls are below 0.1 m and
 # 0.07 rad per step.
 BOUNDS = {'max_step_distance_m': 0.5, 'max_step_rotation_rad': 0.5}
@@ -56,18 +59,13 @@ def runs(tmp_path_factory, module_ros_env):
                                '--by-step', '400', '--ready-file', str(matched)],
                               env=env, stdout=subprocess.PIPE, text=True)
     # The player starts once the fuzzer is matched with the other nodes (it would run a
-    # few hundred steps before the fuzzer found it and them otherwise). The nodes under
-    # test run at the lowest CPU priority: on a quiet machine they are faster than the
-    # fuzzer can build its 50,000 messages, and the run would end before it is done.
-    # (Synchronous: their estimates do not depend on their speed.)
+    # few hundred steps before the fuzzer found it and them otherwise).
     hold = shlex.join(['sh', '-c', 'until [ -e "$0" ]; do sleep 0.05; done; exec "$@"',
-                       str(matched), *NICE_LOWEST.split()])
-    niced = [f'--node-prefix={node}={NICE_LOWEST}'
-             for node in (*ROBOTS, 'landmark_broker')]
+                       str(matched)])
     try:
         fuzzed = run_scenario(env, root / 'fuzzed', '--replay', str(clean),
-                              '--node-prefix', f'feeder={hold}', *niced, '--timeout-s', '300',
-                              '--no-evaluate')
+                              '--rate-hz', str(RATE_HZ), '--node-prefix', f'feeder={hold}',
+                              '--timeout-s', '300', '--no-evaluate')
         output, _ = fuzzer.communicate(timeout=120)
     finally:
         if fuzzer.poll() is None:
@@ -128,6 +126,14 @@ def test_ten_thousand_garbage_messages_of_every_kind_on_each_input(runs):
     # Between the valid steps: in batches at many steps, ending before the last one.
     batch_steps = report['batch_steps']
     assert len(batch_steps) >= 100 and batch_steps[-1] < STEPS - 10
+
+
+def test_the_replay_kept_to_its_rate_cap(runs):
+    clean, fuzzed, _ = runs
+    stepping_s = {run: yaml.safe_load((run / 'run.yaml').read_text())['stepping_s']
+                  for run in (clean, fuzzed)}
+    # 500 steps, the first at once; ROS timers do not fire early (1 % for rounding).
+    assert stepping_s[fuzzed] >= 0.99 * (STEPS - 1) / RATE_HZ > stepping_s[clean]
 
 
 def test_estimates_with_garbage_equal_the_clean_run_exactly(runs):

@@ -2,8 +2,9 @@
 
 It owns the per-robot input publishers, waits until the robots (and a recorder) are
 matched, then publishes steps either in lockstep with the robots' status reports
-(synchronous: at most ``max_steps_ahead`` steps not yet reported by every robot) or at a
-fixed rate (free-running), and exits after the last step.
+(synchronous: at most ``max_steps_ahead`` steps not yet reported by every robot, and
+optionally no more than ``rate_hz`` steps per second) or at a fixed rate (free-running),
+and exits after the last step.
 """
 import argparse
 import collections
@@ -62,8 +63,10 @@ def descriptor(description, float_range=None, integer_range=None):
 
 FEEDER_PARAMETERS = [
     ('mode', 'synchronous', descriptor(f'One of {", ".join(MODES)}')),
-    ('rate_hz', 0.0, descriptor('Free-running steps per second; 0: the data\'s own step period',
-                                float_range=(0.0, 1e6))),
+    ('rate_hz', 0.0, descriptor(
+        'Free-running: steps per second (0: the data\'s own step period). Synchronous: at '
+        'most this many steps per second, e.g. to watch a run at real time (0: as fast as '
+        'the robots go)', float_range=(0.0, 1e6))),
     ('required_subscribers', 1, descriptor(
         'Subscribers each robot\'s odom and landmark_observations need before the run starts '
         '(the robot, plus a recorder)', integer_range=(0, 100))),
@@ -114,6 +117,7 @@ class InputFeeder(Node):
         self.finished = False
         self.ready_signal = not self.value('ready_topic')
         self.steps_published = 0
+        self.step_allowed = True  # synchronous mode under a rate cap: the cap allows a step
         self.next_progress = PROGRESS_EVERY_FRACTION
         self.rejections = collections.Counter()  # statuses not counted, per reason
         self.rejection_logged_at = -math.inf
@@ -178,6 +182,8 @@ class InputFeeder(Node):
         self.publish_start()
         if self.mode == 'synchronous':
             self.create_timer(0.05, self.check_sync_timeout)
+            if self.value('rate_hz'):
+                self.create_timer(1.0 / self.value('rate_hz'), self.allow_step)
             self.advance()
         else:
             rate_hz = self.value('rate_hz') or 1.0 / self.step_period_s
@@ -204,12 +210,19 @@ class InputFeeder(Node):
                                    f'({time.monotonic() - self.started_at:.1f} s)')
 
     def advance(self):
-        """Synchronous mode: publish while the window allows; finish after the last step."""
+        """Synchronous mode: publish while the window and the rate cap allow; finish after
+        the last step."""
         while (not self.finished and self.steps_published < self.total_steps
-               and self.lockstep.can_publish()):
+               and self.lockstep.can_publish() and self.step_allowed):
             self.step()
+            self.step_allowed = not self.value('rate_hz')
         if self.steps_published >= self.total_steps:
             self.step()
+
+    def allow_step(self):
+        """Synchronous mode under a rate cap: one more step is due (at most one waits)."""
+        self.step_allowed = True
+        self.advance()
 
     def on_status(self, name, msg):
         reason = ('status_wrong_robot' if msg.robot_id != name

@@ -117,7 +117,8 @@ def parse_args(argv):
     parser.add_argument('--mode', choices=('synchronous', 'free_running'),
                         default='synchronous', help='stepping (default %(default)s)')
     parser.add_argument('--rate-hz', type=float, default=0.0,
-                        help='free-running steps per second (default: the data\'s own)')
+                        help='free-running: steps per second (default: the data\'s own); '
+                             'synchronous: at most this many (default: no cap)')
     parser.add_argument('--replay', metavar='BAG',
                         help='feed a recorded run\'s inputs instead of simulating')
     parser.add_argument('--robots', help='comma-separated subset of the robots to run')

@@ -8,8 +8,9 @@ Topics, per robot under its namespace (/robot1/...), QoS in README:
   ground_truth (geometry_msgs/PoseStamped)
 and /landmarks/ground_truth (fastslam_msgs/LandmarkEstimateArray, latched), /clock.
 
-Synchronous mode publishes step k + 1 only after every robot reported step k on its
-``status`` topic; free-running mode publishes at ``rate_hz`` whatever the robots do.
+Synchronous mode publishes step k + max_steps_ahead only after every robot reported step
+k on its ``status`` topic (and, with ``rate_hz``, no faster than that); free-running mode
+publishes at ``rate_hz`` whatever the robots do.
 The node exits when the scenario's last step is done.
 """
 import sys
