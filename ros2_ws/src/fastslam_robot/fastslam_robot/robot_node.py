@@ -36,6 +36,13 @@ from . import conversions
 from .core import FastSlam, FastSlamConfig, InvalidInputError
 from .core.odometry import OdometryTrack
 
+
+def reliable_keep_last(depth, durability=DurabilityPolicy.VOLATILE):
+    """A reliable KEEP_LAST profile of ``depth`` samples."""
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=durability, history=HistoryPolicy.KEEP_LAST)
+
+
 # A reliable writer keeps a sample until every reader acknowledged it, but a KEEP_LAST
 # history drops the oldest sample when full, acknowledged or not; acknowledgements come
 # with the writer's heartbeats (Fast DDS: every 3 s), so a history must hold a few
@@ -44,22 +51,16 @@ from .core.odometry import OdometryTrack
 # Volatile writers free acknowledged samples at once, so depth costs memory only while
 # a reader lags; transient-local ones keep `depth` samples for late joiners.
 # Per-step streams: inputs, status, estimates, pose, particles.
-STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+STREAM_QOS = reliable_keep_last(1000)
 # Inputs as read: a reader's KEEP_LAST history drops its oldest sample when the node falls
 # behind by more, so it is deep (a flood of bad input must not push valid input out).
-INPUT_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+INPUT_QOS = reliable_keep_last(10000)
 # Latest state for late joiners (viewers, a restarted robot), sent every step: the map,
 # and the broker's fused map (a restarted robot gets it at once).
-LATCHED_STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                                durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                                history=HistoryPolicy.KEEP_LAST)
+LATCHED_STREAM_QOS = reliable_keep_last(1000, DurabilityPolicy.TRANSIENT_LOCAL)
 # The same, sent every visualization_every_n_steps steps (path, markers): a path grows
 # with the run, so its history is kept short.
-LATCHED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST)
+LATCHED_QOS = reliable_keep_last(100, DurabilityPolicy.TRANSIENT_LOCAL)
 
 SPIN_TIMEOUT_S = 0.1  # also how soon a stop signal is acted on
 ACK_TIMEOUT_S = 5.0  # at most this long [s] for subscribers to acknowledge, at exit
@@ -186,7 +187,6 @@ class FastSlamNode(Node):
         self.fused_topic = value('fused_topic')
         self.required_output_subscribers = value('required_output_subscribers')
         self.outputs_matched = self.required_output_subscribers == 0
-        self.held_for_outputs = False
 
         self.slam = None  # built at the first odometry sample, which fixes the start
         self.odometry = OdometryTrack(config.max_step_distance_m, config.max_step_rotation_rad)
@@ -356,8 +356,7 @@ class FastSlamNode(Node):
             self.outputs_matched = all(
                 publisher.get_subscription_count() >= self.required_output_subscribers
                 for publisher in self.output_publishers())
-            self.held_for_outputs = not self.outputs_matched
-            if self.held_for_outputs:
+            if not self.outputs_matched:
                 self.get_logger().info(
                     f'waiting for {self.required_output_subscribers} subscriber(s) on every '
                     'output before the first step', throttle_duration_sec=LOG_THROTTLE_S)
@@ -411,8 +410,8 @@ class FastSlamNode(Node):
             self.finish_step()
 
     def check_holds(self):
-        if self.held_for_outputs:
-            self.process()
+        if not self.outputs_matched:
+            self.process()  # (returns at once before the first odometry)
         self.check_broker_wait()
 
     def check_broker_wait(self):

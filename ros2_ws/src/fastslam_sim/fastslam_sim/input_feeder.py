@@ -28,6 +28,13 @@ from std_msgs.msg import Bool, Header
 from . import conversions
 from .lockstep import Lockstep
 
+
+def reliable_keep_last(depth, durability=DurabilityPolicy.VOLATILE):
+    """A reliable KEEP_LAST profile of ``depth`` samples."""
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=durability, history=HistoryPolicy.KEEP_LAST)
+
+
 # A KEEP_LAST history drops its oldest sample when full, acknowledged or not, and
 # acknowledgements come with the writer's heartbeats (Fast DDS: every 3 s): a history
 # must hold a few seconds of messages, or one a loaded reader (the recorder) missed cannot
@@ -35,13 +42,9 @@ from .lockstep import Lockstep
 # robot (MRCLAM: ~13 of each per 0.2 s step, at up to 40 steps/s): depth 1000 lost some.
 # Volatile writers free acknowledged samples, so the depth costs memory only while a
 # reader lags.
-STREAM_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST)
-CLOCK_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+STREAM_QOS = reliable_keep_last(10000)
+LATCHED_QOS = reliable_keep_last(1, DurabilityPolicy.TRANSIENT_LOCAL)
+CLOCK_QOS = reliable_keep_last(1000)
 MODES = ('synchronous', 'free_running')
 PROGRESS_EVERY_FRACTION = 0.1
 ACK_TIMEOUT_S = 30.0  # at most this long [s] at the end for subscribers to acknowledge

@@ -28,20 +28,23 @@ from std_msgs.msg import Header
 from . import conversions
 from .core import FUSION_STRATEGIES, BrokerConfig, LandmarkBroker
 
+
+def reliable_keep_last(depth, durability=DurabilityPolicy.VOLATILE):
+    """A reliable KEEP_LAST profile of ``depth`` samples."""
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=durability, history=HistoryPolicy.KEEP_LAST)
+
+
 # A KEEP_LAST history drops its oldest sample when full, acknowledged or not, and
 # acknowledgements come with the writer's heartbeats (Fast DDS: every 3 s): each history
 # holds a few seconds of steps, so a sample a loaded reader (a recorder) missed can still
 # be re-sent. See fastslam_robot's robot_node for the measurements.
-STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+STREAM_QOS = reliable_keep_last(1000)
 # The robots' reports as read: deep, so that a flood of bad reports cannot push valid ones
 # out of the reader's history while the node is behind.
-INPUT_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+INPUT_QOS = reliable_keep_last(10000)
 # The fused map, sent every step, latched for late joiners (a restarted robot).
-LATCHED_STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                                durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                                history=HistoryPolicy.KEEP_LAST)
+LATCHED_STREAM_QOS = reliable_keep_last(1000, DurabilityPolicy.TRANSIENT_LOCAL)
 SPIN_TIMEOUT_S = 0.1  # also how soon a stop signal is acted on
 ACK_TIMEOUT_S = 5.0  # at most this long [s] for subscribers to acknowledge, at exit
 LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
