@@ -209,7 +209,7 @@ def test_extreme_accepted_estimates_fuse_to_finite_ones(strategy):
         for step in range(3):
             for robot in range(int(rng.integers(2, 5))):
                 xx, yy = rng.choice(variances, 2)
-                xy = rng.choice([0.0, 0.5, -0.999999]) * np.sqrt(xx * yy)
+                xy = rng.choice([0.0, 0.5, -0.999999]) * np.sqrt(xx) * np.sqrt(yy)
                 broker.receive(f'r{robot}', step, 0.0, 0.0, [1],
                                [rng.choice(coordinates, 2)], [[[xx, xy], [xy, yy]]], [1])
             for fused in broker.fuse(0.0).values():

@@ -633,7 +633,8 @@ class FastSlam:
                 f'{self._config.max_landmark_id}')
         if not np.isfinite(xy).all():
             raise InvalidObservationError('observation_non_finite', 'xy has NaN or inf')
-        too_far = np.hypot(xy[:, 0], xy[:, 1]) > self._config.max_observation_range_m
+        with np.errstate(over='ignore'):  # an overflow gives inf: too far
+            too_far = np.hypot(xy[:, 0], xy[:, 1]) > self._config.max_observation_range_m
         if too_far.any():
             raise InvalidObservationError(
                 'observation_out_of_range',

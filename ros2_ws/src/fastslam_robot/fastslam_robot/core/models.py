@@ -101,7 +101,8 @@ def covariance_problem(covariances, positive_definite=True):
     scale = np.maximum(np.abs(cxx), np.abs(cyy))
     if (np.abs(cxy - cyx) > SYMMETRY_RTOL * scale).any():
         return 'covariance_not_symmetric'
-    det = cxx * cyy - cxy * cyx
+    with np.errstate(over='ignore', invalid='ignore'):  # an overflow fails the checks below
+        det = cxx * cyy - cxy * cyx
     if positive_definite:
         valid = (cxx >= MIN_VARIANCE) & (cyy >= MIN_VARIANCE) & (det > PD_RTOL * cxx * cyy)
     else:

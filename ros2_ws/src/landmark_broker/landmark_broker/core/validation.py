@@ -95,16 +95,17 @@ def covariance_problem(covariance, symmetry_rtol=SYMMETRY_RTOL,
         return 'estimate_non_finite'
     if abs(p[0, 1] - p[1, 0]) > symmetry_rtol * (abs(p[0, 0]) + abs(p[1, 1])):
         return 'covariance_not_symmetric'
-    # Eigenvalues of the symmetric part: tr/2 -+ sqrt(((a - d) / 2)^2 + b^2).
-    off_diagonal = 0.5 * (p[0, 1] + p[1, 0])
-    half_trace = 0.5 * (p[0, 0] + p[1, 1])
-    radius = math.hypot(0.5 * (p[0, 0] - p[1, 1]), off_diagonal)
-    smallest, largest = half_trace - radius, half_trace + radius
-    if not smallest > 0.0 or largest > max_condition_number * smallest:
-        return 'covariance_not_positive_definite'
-    determinant = p[0, 0] * p[1, 1] - off_diagonal * off_diagonal
-    if not (determinant > 0.0 and math.isfinite(max(p[0, 0], p[1, 1]) / determinant)):
-        return 'covariance_not_positive_definite'
+    with np.errstate(over='ignore', invalid='ignore'):  # inf and NaN fail the checks
+        # Eigenvalues of the symmetric part: tr/2 -+ sqrt(((a - d) / 2)^2 + b^2).
+        off_diagonal = 0.5 * (p[0, 1] + p[1, 0])
+        half_trace = 0.5 * (p[0, 0] + p[1, 1])
+        radius = math.hypot(0.5 * (p[0, 0] - p[1, 1]), off_diagonal)
+        smallest, largest = half_trace - radius, half_trace + radius
+        if not smallest > 0.0 or largest > max_condition_number * smallest:
+            return 'covariance_not_positive_definite'
+        determinant = p[0, 0] * p[1, 1] - off_diagonal * off_diagonal
+        if not (determinant > 0.0 and math.isfinite(max(p[0, 0], p[1, 1]) / determinant)):
+            return 'covariance_not_positive_definite'
     return None
 
 
