@@ -45,6 +45,12 @@ def test_nothing_is_dropped_in_synchronous_mode(ros_env, tmp_path):
     assert counts['/clock'] == STEPS + 1
     assert counts['/fleet/landmark_estimates'] == 2 * STEPS
     assert counts['/fleet/fused_landmarks'] == STEPS
+    # Each step's fused map carries the stamp of the robots' reports of it, exactly.
+    report_stamps = {(m.step, m.header.stamp.sec, m.header.stamp.nanosec)
+                     for m in messages(run, '/fleet/landmark_estimates')}
+    assert len(report_stamps) == STEPS
+    assert {(m.step, m.header.stamp.sec, m.header.stamp.nanosec)
+            for m in messages(run, '/fleet/fused_landmarks')} == report_stamps
     for robot in ('robot1', 'robot2'):
         assert counts[f'/{robot}/odom'] == STEPS + 1
         assert counts[f'/{robot}/landmark_observations'] == STEPS

@@ -108,7 +108,7 @@ class LandmarkBrokerNode(Node):
         self.sync_wait_timeout_s = value('sync_wait_timeout_s')
         self.map_frame = value('map_frame')
         self.newest_step = None       # newest step any robot reported
-        self.newest_stamp = None
+        self.newest_stamp = None      # its header stamp (the fused map carries it exactly)
         self.fused_step = None        # step of the last publication (synchronous mode)
         self.fused_stamp = None
         self.waiting_since = None     # wall time the newest step started waiting
@@ -172,11 +172,11 @@ class LandmarkBrokerNode(Node):
         self.estimates_received += result.accepted
         self.absent_robots.discard(msg.source)
         if self.newest_step is None or msg.step > self.newest_step:
-            self.newest_step, self.newest_stamp = msg.step, stamp
+            self.newest_step, self.newest_stamp = msg.step, msg.header.stamp
             self.waiting_since = time.monotonic()
         self.changed = True
         if self.synchronous:
-            self.answer_report(msg.step, stamp)
+            self.answer_report(msg.step, msg.header.stamp)
 
     # -------------------------------------------------------- synchronous mode
     def missing_robots(self, step):
@@ -213,16 +213,10 @@ class LandmarkBrokerNode(Node):
             self.publish_fused(self.newest_step, self.newest_stamp)
 
     # ---------------------------------------------------------------- outputs
-    def header(self, stamp):
-        header = Header(frame_id=self.map_frame)
-        nanoseconds = round(stamp * 1e9)
-        header.stamp.sec, header.stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
-        return header
-
     def publish_fused(self, step, stamp):
         fused = self.broker.fuse(self.now_s())
         self.fused_pub.publish(conversions.fused_map_message(
-            fused, self.header(stamp), self.get_name(), step))
+            fused, Header(frame_id=self.map_frame, stamp=stamp), self.get_name(), step))
         self.fused_step, self.fused_stamp, self.changed = step, stamp, False
         self.fusions += 1
         self.fused_count = len(fused)
