@@ -267,6 +267,8 @@ def run_record(conversion, config, config_path, dataset_dir):
             'bearing_std_rad': options.bearing_std_rad,
             'max_range_m': options.max_range_m,
             'step_end_odometry': options.step_end_odometry,
+            'odometry_lag_s': options.odometry_lag_s,
+            'turn_speed_scale': options.turn_speed_scale,
             'counts': counts,
             'unknown_barcodes': unknown,
         },
@@ -325,7 +327,9 @@ def import_dataset(options):
         bearing_std_rad=float(noise['bearing_std_rad']),
         duration_s=options.duration_s,
         max_range_m=settings.get('max_range_m'),
-        step_end_odometry=options.step_end_odometry)
+        step_end_odometry=options.step_end_odometry,
+        odometry_lag_s=float(settings.get('odometry_lag_s', 0.0)),
+        turn_speed_scale=float(settings.get('turn_speed_scale', 1.0)))
     try:
         conversion_options.validate()
     except ValueError as err:

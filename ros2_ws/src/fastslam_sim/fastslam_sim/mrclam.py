@@ -31,6 +31,12 @@ Odometry poses
     starting at the robot's ground-truth pose at its first odometry row (interpolated;
     Vicon runs before and while the robot is still). :func:`control_between` of two
     consecutive poses gives back exactly ``(v dt, w dt)``.
+Odometry corrections (``odometry_lag_s``, ``turn_speed_scale``; defaults: none)
+    The rows are the commands, not what the wheels did: the robots follow them late, and
+    drive slower than commanded while turning. With a lag ``L`` every odometry row is
+    taken to act from ``L`` after its time (its stamp is moved so, before the grid is laid),
+    and the forward speed of every row that commands a turn (``|w| >`` 0.05 rad/s) is
+    multiplied by ``turn_speed_scale``; the poses are integrated from the corrected rows.
 Steps
     The grid starts at ``t0``, the latest first odometry time of the chosen robots, and
     step ``k`` ends at ``t0 + (k + 1) P`` for the step period ``P``. Step 0 covers
@@ -59,7 +65,7 @@ Accounting
 import math
 import re
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Dict, Optional, Sequence, Tuple
 
@@ -69,6 +75,7 @@ ROBOT_SUBJECTS = range(1, 6)  # subjects 1-5 are robots
 NS_PER_S = 1_000_000_000
 DEFAULT_STEP_PERIOD_S = 0.2
 DUPLICATE_STAMP_SHIFT_NS = 1_000  # 1 us, see the module docstring
+TURN_RATE_MIN_RAD_S = 0.05  # a row commanding |w| above this turns (turn_speed_scale)
 COMMENT_PREFIX = '#'
 ROBOT_FILE = re.compile(r'^Robot(\d+)_(Groundtruth|Odometry|Measurement)\.dat$')
 
@@ -493,6 +500,10 @@ class ConversionOptions:
         Landmark measurements farther than this are dropped (counted); default: none.
     step_end_odometry : bool
         Add an odometry sample at every step end that no row has (see :func:`convert`).
+    odometry_lag_s : float
+        Delay [s] with which the robots follow their commands (module docstring).
+    turn_speed_scale : float
+        Factor on the forward speed of turning rows, > 0 (module docstring).
     """
 
     step_period_s: float = DEFAULT_STEP_PERIOD_S
@@ -502,16 +513,19 @@ class ConversionOptions:
     duration_s: Optional[float] = None
     max_range_m: Optional[float] = None
     step_end_odometry: bool = False
+    odometry_lag_s: float = 0.0
+    turn_speed_scale: float = 1.0
 
     def validate(self):
         """Return ``self``; raise ``ValueError`` naming the first invalid field."""
-        for name in ('step_period_s', 'range_std_m', 'bearing_std_rad'):
+        for name in ('step_period_s', 'range_std_m', 'bearing_std_rad', 'turn_speed_scale'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
-        if not (math.isfinite(self.range_std_per_m) and self.range_std_per_m >= 0):
-            raise ValueError(f'range_std_per_m must be a finite number >= 0, got '
-                             f'{self.range_std_per_m!r}')
+        for name in ('range_std_per_m', 'odometry_lag_s'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
         for name in ('duration_s', 'max_range_m'):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
@@ -764,6 +778,14 @@ def _convert_robot(robot: RobotData, start_ns, step_ends_ns, step_period_ns, lan
         unknown_barcodes=unknown_barcodes)
 
 
+def corrected_odometry(robot: RobotData, lag_s, turn_speed_scale) -> RobotData:
+    """``robot`` with its odometry rows ``lag_s`` later, turning speeds scaled (module docstring)."""
+    odometry = robot.odometry.copy()
+    odometry[np.abs(odometry[:, 1]) > TURN_RATE_MIN_RAD_S, 0] *= turn_speed_scale
+    return replace(robot, odometry_ns=robot.odometry_ns + int(round(lag_s * NS_PER_S)),
+                   odometry=odometry)
+
+
 def convert(dataset: Dataset, options: ConversionOptions = ConversionOptions()) -> Conversion:
     """Turn a dataset into per-robot inputs on a shared step grid (module docstring).
 
@@ -790,6 +812,10 @@ def convert(dataset: Dataset, options: ConversionOptions = ConversionOptions()) 
         Invalid options.
     """
     options.validate()
+    if options.odometry_lag_s or options.turn_speed_scale != 1.0:
+        dataset = replace(dataset, robots={
+            name: corrected_odometry(robot, options.odometry_lag_s, options.turn_speed_scale)
+            for name, robot in dataset.robots.items()})
     period_ns = int(round(options.step_period_s * NS_PER_S))
     start_ns, step_ends_ns = step_grid(dataset, period_ns, options.duration_s)
     robots = {name: _convert_robot(robot, start_ns, step_ends_ns, period_ns,

@@ -315,6 +315,26 @@ def test_no_common_odometry_span(small_dataset, tmp_path):
                        mrclam.ConversionOptions(step_period_s=5.0))
 
 
+def test_odometry_corrections_delay_the_rows_and_slow_the_turns(small_dataset):
+    dataset = mrclam.load_dataset(small_dataset[0])
+    plain = mrclam.convert(dataset, mrclam.ConversionOptions())
+    corrected = mrclam.convert(dataset, mrclam.ConversionOptions(odometry_lag_s=0.1,
+                                                                 turn_speed_scale=0.5))
+    assert corrected.start_ns == plain.start_ns + ns(0.1)  # the grid follows the odometry
+    robot1 = corrected.robots['robot1']
+    np.testing.assert_array_equal(robot1.odometry_ns,
+                                  [ns(T + t) for t in (0.1, 0.2, 0.4, 0.6, 0.8)])
+    # Only the turning row (0.1 m/s at 0.5 rad/s) is slowed; the poses integrate the result.
+    np.testing.assert_allclose(robot1.odometry_velocities,
+                               [[0.1, 0.0], [0.05, 0.5], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    x, y, heading = robot1.odometry_poses[2] - robot1.odometry_poses[0]
+    assert (math.hypot(x, y), heading) == pytest.approx((0.01 + 0.05 * 0.2, 0.5 * 0.2), abs=1e-12)
+    for options in (dict(odometry_lag_s=-0.1), dict(turn_speed_scale=0.0),
+                    dict(odometry_lag_s=math.nan)):
+        with pytest.raises(ValueError):
+            mrclam.convert(dataset, mrclam.ConversionOptions(**options))
+
+
 # ---------------------------------------------------------------- numerics, evaluation
 def test_odometry_pose_at_rows_and_between():
     times = np.array([0.0, 1.0, 3.0])
