@@ -6,6 +6,15 @@ Prints the figures behind ros2_ws/src/fastslam_sim/config/mrclam.yaml and, with 
 rewrites that file with them (its comments say how each value was chosen). DATASET_DIR
 defaults to ../shared/datasets/mrclam/MRCLAM_Dataset7 beside the repository.
 
+Odometry corrections
+    The robots follow their commands late and drive slower than commanded in turns. The lag
+    is the candidate (0-0.4 s) that minimises the mean square error of the commanded heading
+    change against the true one over 1 s windows; the turn speed scale, at that lag, is the
+    true over the commanded distance over the 1 s windows whose middle commands a turn
+    (true distance: the chord of the window, which Vicon jitter does not lengthen as it does
+    a path; within 0.7 % of the arc at 0.4 rad/s). Both are fitted on the same data the
+    filter is then evaluated on. The odometry statistics below are of the corrected
+    odometry (the one import_mrclam writes).
 Odometry
     Each odometry increment (one row to the next, ~15 ms) is one control of the robot
     node: ``(d, dth) = (v dt, w dt)``. The same increment of the ground truth (Vicon,
@@ -31,6 +40,7 @@ Measurements
     reckoning; a check, not a fit.
 """
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -49,6 +59,8 @@ MAX_INCREMENT_S = 0.1  # increments across longer odometry gaps are left out of 
 OUTLIER_SIGMAS = 5.0
 RANGE_BINS_M = np.arange(0.0, 10.0, 1.0)
 MIN_BIN_COUNT = 50
+LAGS_S = np.round(np.arange(0.0, 0.41, 0.02), 2)  # candidate lags behind the commands [s]
+FIT_WINDOW_S = 1.0
 
 
 def robust_std(values, axis=0):
@@ -63,6 +75,33 @@ def relative_motion(start, end):
     c, s = np.cos(start[..., 2]), np.sin(start[..., 2])
     return np.stack([c * dx + s * dy, -s * dx + c * dy,
                      mrclam.wrap_angle(end[..., 2] - start[..., 2])], -1)
+
+
+def odometry_corrections(dataset):
+    """``(lag [s], turn speed scale, per-lag heading MSE, per-robot scales)`` of the commands."""
+    def windows(robot, lag):
+        t = (robot.odometry_ns - robot.odometry_ns[0]) / 1e9 + lag
+        dt = np.diff(t)
+        heading = np.concatenate([[0.0], np.cumsum(robot.odometry[:-1, 1] * dt)])
+        distance = np.concatenate([[0.0], np.cumsum(robot.odometry[:-1, 0] * dt)])
+        truth_t = (robot.ground_truth_ns - robot.odometry_ns[0]) / 1e9
+        grid = np.arange(t[0], t[-1] - FIT_WINDOW_S, FIT_WINDOW_S)
+        true = np.column_stack([np.interp(grid, truth_t, robot.ground_truth[:, 0]),
+                                np.interp(grid, truth_t, robot.ground_truth[:, 1]),
+                                np.interp(grid, truth_t, np.unwrap(robot.ground_truth[:, 2]))])
+        heading_error = np.diff(true[:, 2]) - np.diff(np.interp(grid, t, heading))
+        turning = np.abs(np.interp(grid[:-1] + FIT_WINDOW_S / 2, t, robot.odometry[:, 1])
+                         ) > mrclam.TURN_RATE_MIN_RAD_S
+        chord = np.hypot(*np.diff(true[:, :2], axis=0).T)
+        commanded = np.diff(np.interp(grid, t, distance))
+        return heading_error, chord[turning].sum(), commanded[turning].sum()
+
+    mse = [float(np.mean(np.concatenate([windows(r, lag)[0] for r in dataset.robots.values()])
+                         ** 2)) for lag in LAGS_S]
+    lag = float(LAGS_S[int(np.argmin(mse))])
+    sums = {name: windows(robot, lag)[1:] for name, robot in dataset.robots.items()}
+    scale = sum(s[0] for s in sums.values()) / sum(s[1] for s in sums.values())
+    return lag, float(scale), mse, {name: s[0] / s[1] for name, s in sums.items()}
 
 
 def odometry_statistics(dataset):
@@ -163,7 +202,21 @@ def main(argv=None):
         return 1
     print(f'dataset {dataset.name}: robots {", ".join(dataset.robots)}')
 
-    odo = odometry_statistics(dataset)
+    lag, turn_scale, lag_mse, robot_scales = odometry_corrections(dataset)
+    lag, turn_scale = round(lag, 2), round(turn_scale, 3)
+    print(f'\nodometry corrections: heading MSE over {FIT_WINDOW_S:g} s windows per lag: '
+          + ', '.join(f'{l:.2f} s {m:.2e}' for l, m in zip(LAGS_S, lag_mse)))
+    print(f'  chosen lag {lag:.2f} s (heading MSE {min(lag_mse):.2e} rad^2, {lag_mse[0]:.2e} '
+          f'without); turn speed true/commanded {turn_scale:.3f} (per robot '
+          + ', '.join(f'{s:.3f}' for s in robot_scales.values()) + ')')
+    corrected = dataclasses.replace(dataset, robots={
+        name: mrclam.corrected_odometry(robot, lag, turn_scale)
+        for name, robot in dataset.robots.items()})
+    odo = odometry_statistics(corrected)
+    uncorrected = odometry_statistics(dataset)['windows'][CHOSEN_WINDOW]
+    uncorrected = [float(np.mean(uncorrected[:, i] ** 2) / CHOSEN_WINDOW) for i in (0, 2)]
+    print(f'  uncorrected odometry, window {CHOSEN_WINDOW}: along {uncorrected[0]:.2e} m^2, '
+          f'heading {uncorrected[1]:.2e} rad^2 per control')
     inc = odo['increments']
     cov = np.cov(inc.T)
     print(f'\nodometry: {inc.shape[0]} increments (mean {odo["increment_s"] * 1e3:.1f} ms; '
@@ -211,7 +264,8 @@ def main(argv=None):
               f'{r_median[0]:+.3f} m, {r_median[1]:+.4f} rad; inlier std '
               f'{robots[r_in, 0].std():.3f} m, {robots[r_in, 1].std():.4f} rad')
 
-    figures = dict(motion_noise=motion_noise, range_std_m=round(a, 4),
+    figures = dict(motion_noise=motion_noise, uncorrected=uncorrected, odometry_lag_s=lag,
+                   turn_speed_scale=turn_scale, lag_mse=lag_mse, robot_scales=robot_scales, range_std_m=round(a, 4),
                    range_std_per_m=round(b, 4), bearing_std_rad=round(bearing_std, 4),
                    dataset=dataset.name, odo=odo, chosen=chosen, landmarks=landmarks,
                    inliers=inliers, median=median, scale=scale, bins=bins, gaps=gaps)
@@ -264,17 +318,25 @@ import:
   # are 4500 steps to replay. import_mrclam --step-period-s overrides it.
   step_period_s: 0.2
   max_range_m: null               # drop landmark measurements beyond this [m]; null keeps all
+  # Odometry corrections (fastslam_sim/mrclam.py): the rows are commands, which the robots follow
+  # late and, in turns, slower than commanded. odometry_lag_s: the lag (0-0.4 s, 0.02 s steps)
+  # that minimises the mean square error of the commanded heading change against the true one
+  # over 1 s windows ({min(f['lag_mse']):.2e} rad^2; {f['lag_mse'][0]:.2e} without). turn_speed_scale: true over
+  # commanded distance at that lag over the 1 s windows that turn (|w| > 0.05 rad/s); per robot
+  # {', '.join(f'{v:.3f}' for v in f['robot_scales'].values())}. Both are fitted on {f['dataset']}, the data the results
+  # are evaluated on; no other dataset was checked.
+  odometry_lag_s: {f['odometry_lag_s']}
+  turn_speed_scale: {f['turn_speed_scale']}
 
 fastslam_node:
-  # R, per control = per odometry increment (mean {f['odo']['increment_s'] * 1e3:.1f} ms). At 15 ms the residual
-  # of the commanded (v dt, w dt) against the true increment is Vicon jitter; what matters is how
-  # odometry drifts between landmark sightings, so the mean square residual of the motion over
-  # windows of n increments, divided by n, is the per-control variance of a random walk that
-  # spreads as far:
+  # R, per control = per odometry increment (mean {f['odo']['increment_s'] * 1e3:.1f} ms) of the corrected odometry
+  # (import above). At 15 ms the residual of the commanded (v dt, w dt) against the true
+  # increment is Vicon jitter; what matters is how odometry drifts between landmark sightings,
+  # so the mean square residual of the motion over windows of n increments, divided by n, is
+  # the per-control variance of a random walk that spreads as far:
 {window_lines}
-  # The along-track value grows with the window: the commands are not what the wheels did
-  # (speed in turns is lower than commanded), a systematic error. The heading value peaks at one
-  # step (0.2 s): the robots follow their commands ~0.2 s late, so turns start and stop late.
+  # Uncorrected, the 5 s values are {f['uncorrected'][0]:.2e} m^2 and {f['uncorrected'][1]:.2e} rad^2; the along-track one
+  # keeps growing with the window (speed in turns), the heading one peaks at one step (the lag).
   # R is the 5 s value, bias included (the order of the time between sightings), not inflated
   # further. The node adds R per control whatever the motion, so a still robot (~{f['odo']['stationary_fraction']:.0%} of the
   # rows) diffuses too: 1 sigma over 100 s, {np.sqrt(100 / f['odo']['increment_s'] * mn[0]):.2f} m and {np.sqrt(100 / f['odo']['increment_s'] * mn[3]):.2f} rad.
@@ -293,17 +355,13 @@ fastslam_node:
 
 def filter_check(dataset, figures, duration_s=300.0, particles=100):
     """Offline FastSLAM (the fastslam_robot core) against dead reckoning, first 300 s."""
-    sys.path[:0] = [str(REPO / 'ros2_ws' / 'src' / 'fastslam_robot')]
-    from fastslam_robot.core import FastSlam, FastSlamConfig, Observations
-    from fastslam_robot.core.odometry import OdometryTrack
     conversion = mrclam.convert(dataset, mrclam.ConversionOptions(
         range_std_m=figures['range_std_m'], range_std_per_m=figures['range_std_per_m'],
         bearing_std_rad=figures['bearing_std_rad'], duration_s=duration_s,
-        step_end_odometry=True))
+        step_end_odometry=True, odometry_lag_s=figures['odometry_lag_s'],
+        turn_speed_scale=figures['turn_speed_scale']))
     mn = figures['motion_noise']
-    config = FastSlamConfig(num_particles=particles, motion_noise=((mn[0], 0.0), (0.0, mn[3])),
-                            max_observation_range_m=12.0, max_step_distance_m=0.5,
-                            max_step_rotation_rad=1.0).validate()
+    config = filter_config(num_particles=particles, motion_noise=((mn[0], 0.0), (0.0, mn[3])))
     print(f'\nfilter check: {particles} particles, first {duration_s:g} s, pose RMSE [m]')
     for name, robot in conversion.robots.items():
         truth = mrclam.interpolate_poses(conversion.step_ends_ns, robot.ground_truth_ns,
@@ -312,23 +370,54 @@ def filter_check(dataset, figures, duration_s=300.0, particles=100):
             (conversion.step_ends_ns - robot.odometry_ns[0]) / 1e9,
             (robot.odometry_ns - robot.odometry_ns[0]) / 1e9, robot.odometry_velocities,
             robot.odometry_poses)
-        track, slam, row, errors = OdometryTrack(), None, 0, []
-        for step, end in enumerate(conversion.step_ends_ns.tolist()):
-            while row < robot.odometry_ns.size and robot.odometry_ns[row] <= end:
-                track.add(robot.odometry_ns[row] / 1e9, robot.odometry_poses[row])
-                if slam is None:
-                    slam = FastSlam(config, np.random.default_rng(1), robot.odometry_poses[row])
-                row += 1
-            for control in track.controls_until(end / 1e9):
-                slam.predict(control)
-            ids, xy, covariances = robot.landmark_observations.entries(step)
-            if len(ids):
-                slam.update(Observations(ids=ids, xy=xy, covariances=covariances))
-            slam.resample_if_needed()
-            errors.append(np.hypot(*(slam.pose_estimate()[0][:2] - truth[step, :2])))
+        errors = offline_run(conversion, name, config, np.random.default_rng(1))
         dr = np.hypot(*(dead_reckoning[:, :2] - truth[:, :2]).T)
         print(f'  {name}: FastSLAM {np.sqrt(np.mean(np.square(errors))):.3f}, dead reckoning '
               f'{np.sqrt(np.mean(dr ** 2)):.3f}')
+
+
+def filter_config(**fields):
+    """FastSlamConfig with the bounds of config/mrclam.yaml and ``fields``."""
+    sys.path[:0] = [str(REPO / 'ros2_ws' / 'src' / 'fastslam_robot')]
+    from fastslam_robot.core import FastSlamConfig
+    return FastSlamConfig(**{**dict(max_observation_range_m=12.0, max_step_distance_m=0.5,
+                                    max_step_rotation_rad=1.0), **fields}).validate()
+
+
+def offline_run(conversion, name, config, rng, true_map=False, still_without_noise=False):
+    """Drive the FastSLAM core over one robot of ``conversion`` as the robot node does.
+
+    One predict per odometry increment up to each step end, the step's observations, then
+    resample_if_needed. ``true_map`` first sets every particle's map to the survey
+    (``replace``); ``still_without_noise`` skips zero controls (no diffusion at rest).
+    Returns the position error [m] at each step end, shape (steps,).
+    """
+    from fastslam_robot.core import FastSlam, Observations
+    from fastslam_robot.core.odometry import OdometryTrack
+    robot = conversion.robots[name]
+    truth = mrclam.interpolate_poses(conversion.step_ends_ns, robot.ground_truth_ns,
+                                     robot.ground_truth)
+    track, slam, row, errors = OdometryTrack(), None, 0, []
+    for step, end in enumerate(conversion.step_ends_ns.tolist()):
+        while row < robot.odometry_ns.size and robot.odometry_ns[row] <= end:
+            track.add(robot.odometry_ns[row] / 1e9, robot.odometry_poses[row])
+            if slam is None:
+                slam = FastSlam(config, rng, robot.odometry_poses[row])
+                if true_map:
+                    for landmark, mean, cov in zip(conversion.landmark_ids.tolist(),
+                                                   conversion.landmark_positions,
+                                                   conversion.landmark_covariances):
+                        slam.apply_external_estimate(landmark, mean, cov, mode='replace')
+            row += 1
+        for control in track.controls_until(end / 1e9):
+            if not (still_without_noise and not control.any()):
+                slam.predict(control)
+        ids, xy, covariances = robot.landmark_observations.entries(step)
+        if len(ids):
+            slam.update(Observations(ids=ids, xy=xy, covariances=covariances))
+        slam.resample_if_needed()
+        errors.append(np.hypot(*(slam.pose_estimate()[0][:2] - truth[step, :2])))
+    return np.array(errors)
 
 
 if __name__ == '__main__':

@@ -1,5 +1,6 @@
 """MRCLAM Dataset 7 (from ../shared beside the repository) imported whole: message counts
-against the files' rows, stamps in order, and a few values worked out by hand from the files.
+against the files' rows, stamps in order, and a few values worked out by hand from the files
+(with the odometry corrections of the default config/mrclam.yaml).
 
 Skipped when the dataset is not there (it is never part of the repository).
 """
@@ -20,6 +21,9 @@ pytestmark = pytest.mark.skipif(
 
 ROBOTS = [f'robot{n}' for n in range(1, 6)]
 PERIOD_NS = 200_000_000
+IMPORT = yaml.safe_load(import_mrclam.default_config_path().read_text())['import']
+LAG_NS = round(IMPORT.get('odometry_lag_s', 0.0) * 1e9)
+TURN_SPEED_SCALE = IMPORT.get('turn_speed_scale', 1.0)
 
 
 def rows(name):
@@ -30,6 +34,15 @@ def rows(name):
 
 def ns(text):
     return round(float(text) * 1e6) * 1000
+
+
+def imported_odometry(robot):
+    """(stamp [ns], v, w) of the rows as imported: LAG_NS later, turning speeds scaled."""
+    result = []
+    for row in rows(f'Robot{robot}_Odometry.dat'):
+        v, w = float(row[1]), float(row[2])
+        result.append((ns(row[0]) + LAG_NS, v * TURN_SPEED_SCALE if abs(w) > 0.05 else v, w))
+    return result
 
 
 @pytest.fixture(scope='module')
@@ -44,7 +57,7 @@ def grid():
     """The step grid from the files: (t0 [ns], step ends [ns])."""
     firsts, lasts = [], []
     for robot in range(1, 6):
-        times = sorted(ns(row[0]) for row in rows(f'Robot{robot}_Odometry.dat'))
+        times = sorted(t for t, _, _ in imported_odometry(robot))
         firsts.append(times[0])
         lasts.append(times[-1])
     start = max(firsts)
@@ -87,7 +100,7 @@ def test_odometry_and_ground_truth_counts_are_the_rows(imported, grid):
             counts[connection.topic] = connection.msgcount
     _, ends = grid
     for robot in range(1, 6):
-        odometry_times = {ns(row[0]) for row in rows(f'Robot{robot}_Odometry.dat')}
+        odometry_times = {t for t, _, _ in imported_odometry(robot)}
         odometry_rows = len(rows(f'Robot{robot}_Odometry.dat'))
         at_step_ends = sum(end not in odometry_times for end in ends)
         assert counts[f'/robot{robot}/odom'] == odometry_rows + at_step_ends
@@ -126,16 +139,16 @@ def test_stamps_are_sorted_and_are_the_log_times(log_times, observations):
 
 
 def test_first_odometry_starts_at_the_true_pose_and_integrates_the_commands(imported):
-    odometry = rows('Robot1_Odometry.dat')
+    odometry = imported_odometry(1)
     truth = rows('Robot1_Groundtruth.dat')
-    t0 = float(odometry[0][0])
+    t0 = odometry[0][0] / 1e9
     # the true pose at the first odometry row, interpolated by hand between two Vicon rows
     after = next(i for i, row in enumerate(truth) if float(row[0]) >= t0)
     (ta, xa, ya, tha), (tb, xb, yb, thb) = ([float(v) for v in truth[i]] for i in (after - 1, after))
     f = (t0 - ta) / (tb - ta)
     start = (xa + f * (xb - xa), ya + f * (yb - ya), tha + f * (thb - tha))
-    v, w = float(odometry[0][1]), float(odometry[0][2])
-    dt = float(odometry[1][0]) - t0
+    _, v, w = odometry[0]
+    dt = (odometry[1][0] - odometry[0][0]) / 1e9
     second = (start[0] + v * dt * math.cos(start[2]), start[1] + v * dt * math.sin(start[2]),
               start[2] + w * dt)
     messages = []
@@ -147,13 +160,13 @@ def test_first_odometry_starts_at_the_true_pose_and_integrates_the_commands(impo
                 break
     for msg, pose, row in zip(messages, (start, second), odometry):
         q = msg.pose.pose.orientation
-        assert stamp_ns(msg) == ns(row[0])
+        assert stamp_ns(msg) == row[0]
         # to a micrometre: the hand computation works in float seconds since 1970
         assert msg.pose.pose.position.x == pytest.approx(pose[0], abs=1e-6)
         assert msg.pose.pose.position.y == pytest.approx(pose[1], abs=1e-6)
         assert math.atan2(2 * q.w * q.z, 1 - 2 * q.z * q.z) == pytest.approx(pose[2], abs=1e-6)
-        assert msg.twist.twist.linear.x == float(row[1])
-        assert msg.twist.twist.angular.z == float(row[2])
+        assert msg.twist.twist.linear.x == row[1]
+        assert msg.twist.twist.angular.z == row[2]
 
 
 def test_a_sighting_and_a_landmark_measurement_by_hand(observations, grid):
@@ -175,8 +188,7 @@ def test_a_sighting_and_a_landmark_measurement_by_hand(observations, grid):
     # Robot2 turns meanwhile: integrate its commands from the measurement to the step end in
     # the body frame at the measurement, then express the point in the body frame at the end.
     t_m = ns('1248446191.119')
-    commands = [(ns(row[0]), float(row[1]), float(row[2]))
-                for row in rows('Robot2_Odometry.dat')]
+    commands = imported_odometry(2)
     x = y = th = 0.0
     for (t_a, v, w), (t_b, _, _) in zip(commands, commands[1:]):
         a, b = max(t_a, t_m), min(t_b, end)
