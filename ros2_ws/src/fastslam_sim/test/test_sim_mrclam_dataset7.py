@@ -197,7 +197,9 @@ def test_a_sighting_and_a_landmark_measurement_by_hand(observations, grid):
             x, y, th = x + v * dt * math.cos(along), y + v * dt * math.sin(along), th + w * dt
     px, py = 7.234 * math.cos(0.356) - x, 7.234 * math.sin(0.356) - y
     expected = (math.cos(th) * px + math.sin(th) * py, -math.sin(th) * px + math.cos(th) * py)
-    assert th == pytest.approx(-0.0138, abs=2e-4)  # ~36 ms at -0.38 rad/s
+    # ~96 ms to the step end at -0.389 rad/s: the row of 190.807, acting 0.26 s late (the
+    # grid moved with the lag too)
+    assert th == pytest.approx(-0.0373, abs=2e-4)
     assert (landmark.x, landmark.y) == pytest.approx(expected, abs=1e-9)
     # the covariance's determinant does not depend on the rotation: (r sigma_r sigma_b)^2
     config = yaml.safe_load(import_mrclam.default_config_path().read_text())['measurement_noise']
