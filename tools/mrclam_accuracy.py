@@ -28,6 +28,7 @@ sys.path[:0] = [str(Path(__file__).resolve().parent)]
 import estimate_mrclam_noise as noise_tool  # noqa: E402
 from estimate_mrclam_noise import mrclam  # noqa: E402
 
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -56,9 +57,8 @@ def main(argv=None):
     if options.motion_noise:
         along, heading = map(float, options.motion_noise.split(','))
         motion_noise = ((along, 0.0), (0.0, heading))
-    filter_config = noise_tool.filter_config(
-        num_particles=options.particles,
-        motion_noise=motion_noise)
+    filter_config = noise_tool.filter_config(num_particles=options.particles,
+                                             motion_noise=motion_noise)
     names = options.robots.split(',') if options.robots else list(conversion.robots)
     print(f'{conversion.steps} steps; {options.particles} particles, '
           f'{"true map" if options.true_map else "alone"}, lag '
