@@ -38,7 +38,8 @@ class ReplaySteps:
         Raw ``/landmarks/ground_truth`` message.
     steps : list of (step index, stamp [s], list of (robot, input, raw bytes))
         Step k holds every robot input stamped up to its observations of step k, in
-        stamp order (odometry before truth before observations at equal stamps).
+        stamp order (odometry before truth before observations at equal stamps); the last
+        step also holds the inputs stamped after it (the tail of a dataset's odometry).
     step_period_s : float
         Median time between steps (for free-running replay at the data's own rate).
     """
@@ -81,6 +82,9 @@ class ReplaySteps:
                 group.append((robot, kind, raw))
                 position += 1
             self.steps.append((step, end, group))
+        if self.steps:
+            self.steps[-1][2].extend((robot, kind, raw) for _, _, robot, kind, raw, _
+                                     in inputs[position:])
         stamps = sorted(step_stamps.values())
         gaps = sorted(b - a for a, b in zip(stamps, stamps[1:])) or [1.0]
         self.step_period_s = gaps[len(gaps) // 2] or 1.0

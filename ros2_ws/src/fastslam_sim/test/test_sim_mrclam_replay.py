@@ -9,7 +9,6 @@ observations.
 
 Skipped when the dataset is not in ../shared beside the repository.
 """
-import collections
 import math
 import subprocess
 import sys
@@ -92,18 +91,13 @@ def test_replay_beats_dead_reckoning(ros_env, tmp_path):
          '--particles', '100', '--out', str(out), '--timeout-s', '900', '--no-evaluate'],
         env=ros_env, capture_output=True, text=True, timeout=1200)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    # Every input message the player sends (those stamped up to the last step's end) is in
-    # the run's bag: ~76000 in well under a minute of replay, enough to lose some to a
-    # recorder that cannot keep up.
+    # Every input message of the bag is replayed and recorded in the run's bag: ~76000 in
+    # well under a minute of replay, enough to lose some to a recorder that cannot keep up.
     inputs = [f'/{robot}/{kind}' for robot in ROBOTS
               for kind in ('odom', 'ground_truth', 'landmark_observations')]
-    messages = list(bag_io.read_messages(bag, inputs))
-    last_step_end = max(stamp_ns(msg) for topic, _, _, msg in messages
-                        if topic.endswith('/landmark_observations'))
-    sent = collections.Counter(topic for topic, _, _, msg in messages
-                               if stamp_ns(msg) <= last_step_end)
-    recorded = bag_io.topic_counts(out)
-    assert {topic: recorded[topic] for topic in inputs} == dict(sent)
+    imported, recorded = bag_io.topic_counts(bag), bag_io.topic_counts(out)
+    assert {topic: recorded[topic] for topic in inputs} == {
+        topic: imported[topic] for topic in inputs}
     errors = pose_errors(out)
     print(f'pose RMSE [m]: {errors}', file=sys.stderr)
     for robot in ROBOTS:
