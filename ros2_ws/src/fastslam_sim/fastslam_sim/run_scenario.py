@@ -272,6 +272,11 @@ class RunPlan:
             'fusion_wait_timeout_s': self.options.sync_timeout_s * 2 / 3,
             'required_output_subscribers': 1,  # the recorder sees every step
         })
+        if self.options.mode == 'synchronous':
+            # Every step brings an observation set. A robot catching up (restarted, or
+            # reading its odometry ahead of its observations) must not predict past the
+            # observations still queued: it would reject them as out of order.
+            parameters['max_prediction_interval_s'] = 0.0
         return parameters
 
     def broker_parameters(self):

@@ -111,7 +111,7 @@ class LandmarkBrokerNode(Node):
         self.newest_stamp = None      # its header stamp (the fused map carries it exactly)
         self.fused_step = None        # step of the last publication (synchronous mode)
         self.fused_stamp = None
-        self.waiting_since = None     # wall time the newest step started waiting
+        self.waiting_since = None     # wall time the oldest step not fused started waiting
         self.absent_robots = set()    # missed a synchronous step; not waited for until heard
         self.changed = False          # free-running: reports since the last publication
         self.estimates_received = 0
@@ -153,12 +153,20 @@ class LandmarkBrokerNode(Node):
         self.create_subscription(LandmarkEstimateArray, self.estimates_topic, self.on_estimates,
                                  INPUT_QOS)
 
-    def now_s(self):
-        return self.get_clock().now().nanoseconds * 1e-9
+    def now_s(self, report_stamp_s=None):
+        """The current time [s]. Simulated time before its first /clock message (a broker
+        restarted mid-run) reads 0, which would make every report look far in the future and
+        every robot stale: until then the report at hand, or the newest one, tells the time."""
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if now > 0.0:
+            return now
+        if report_stamp_s is not None:
+            return report_stamp_s
+        return conversions.stamp_to_seconds(self.newest_stamp) if self.newest_stamp else 0.0
 
     def on_estimates(self, msg):
         stamp = conversions.stamp_to_seconds(msg.header.stamp)
-        result = self.broker.receive(msg.source, msg.step, stamp, self.now_s(),
+        result = self.broker.receive(msg.source, msg.step, stamp, self.now_s(stamp),
                                      *conversions.estimate_arrays(msg))
         now = time.monotonic()
         if result.rejected_reasons and now - self.rejection_logged_at >= LOG_THROTTLE_S:
@@ -172,8 +180,12 @@ class LandmarkBrokerNode(Node):
         self.estimates_received += result.accepted
         self.absent_robots.discard(msg.source)
         if self.newest_step is None or msg.step > self.newest_step:
+            # The wait is timed from the oldest step not yet fused: robots that go on alone
+            # report new steps faster than the timeout, and one robot never heard would
+            # otherwise hold every step.
+            if self.newest_step is None or self.newest_step == self.fused_step:
+                self.waiting_since = time.monotonic()
             self.newest_step, self.newest_stamp = msg.step, msg.header.stamp
-            self.waiting_since = time.monotonic()
         self.changed = True
         if self.synchronous:
             self.answer_report(msg.step, msg.header.stamp)
