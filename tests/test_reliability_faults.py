@@ -1,7 +1,9 @@
 """Faults with real processes: a robot, and the broker, SIGKILLed mid-run and restarted.
 
 Each fault gets a synchronous eight_robots run (run_scenario, --sync-timeout-s 6: the
-broker waits 2 s for robots, robots 4 s for the broker, the simulator 6 s for a robot)
+broker waits 2 s for robots, robots 4 s for the broker, the simulator 6 s for a robot;
+--rate-hz 25: a restarted node takes 2-5 s to start and be discovered, and at the 35-50
+steps/s of a quiet machine the run was over 50 steps after the new broker's first map)
 that leaves the node to the test (--external): the test starts it with the command line
 the runner printed, kills its process group with SIGKILL while the run goes on, and
 starts it again with the same command (same namespace and parameters, its own log).
@@ -42,6 +44,7 @@ STEP_S = SCENARIO.step_period_s
 STALENESS_TIMEOUT_S = next(default for name, default, _ in BROKER_PARAMETERS
                            if name == 'staleness_timeout_s')  # run_scenario keeps it
 SYNC_TIMEOUT_S = 6.0
+RATE_HZ = 25.0  # steps per second at most (module docstring)
 RESUME_WITHIN_STEPS = 50  # after the new broker's first map, steps until robots wait for it
 REPORTS_SPREAD_S = 0.5  # robots' reports are at most this far apart (the feeder's window)
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
@@ -73,7 +76,8 @@ def run_with_faults(root, env, node, kill_at, restart_at):
     actions = {f'step {kill_at}/': 'kill', f'step {restart_at}/': 'start'}
     runner = subprocess.Popen(
         [executable('fastslam_sim', 'run_scenario'), '--scenario', 'eight_robots',
-         '--sync-timeout-s', str(SYNC_TIMEOUT_S), '--startup-timeout-s', '120',
+         '--sync-timeout-s', str(SYNC_TIMEOUT_S), '--rate-hz', str(RATE_HZ),
+         '--startup-timeout-s', '120',
          '--external', node, '--out', str(root / 'run'), '--no-evaluate'],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
