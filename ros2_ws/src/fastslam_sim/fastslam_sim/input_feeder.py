@@ -114,6 +114,7 @@ class InputFeeder(Node):
         if self.mode not in MODES:
             raise ValueError(f'parameter mode must be one of {MODES}, got {self.mode!r}')
         self.map_frame = self.value('map_frame')
+        self.rate_hz = self.value('rate_hz')
         self.started_at = time.monotonic()
         self.first_step_at = None
         self.running = False
@@ -185,12 +186,11 @@ class InputFeeder(Node):
         self.publish_start()
         if self.mode == 'synchronous':
             self.create_timer(0.05, self.check_sync_timeout)
-            if self.value('rate_hz'):
-                self.create_timer(1.0 / self.value('rate_hz'), self.allow_step)
+            if self.rate_hz:
+                self.create_timer(1.0 / self.rate_hz, self.allow_step)
             self.advance()
         else:
-            rate_hz = self.value('rate_hz') or 1.0 / self.step_period_s
-            self.create_timer(1.0 / rate_hz, self.step)
+            self.create_timer(1.0 / (self.rate_hz or 1.0 / self.step_period_s), self.step)
 
     # ------------------------------------------------------------------- steps
     def header(self, stamp_s, frame):
@@ -218,7 +218,7 @@ class InputFeeder(Node):
         while (not self.finished and self.steps_published < self.total_steps
                and self.lockstep.can_publish() and self.step_allowed):
             self.step()
-            self.step_allowed = not self.value('rate_hz')
+            self.step_allowed = not self.rate_hz
         if self.steps_published >= self.total_steps:
             self.step()
 

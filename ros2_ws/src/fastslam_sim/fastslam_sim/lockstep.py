@@ -1,4 +1,5 @@
-"""Which robots a synchronous step still waits for (ROS-free, shared by simulator and replay).
+"""Which robots a synchronous step still waits for, and the robot parameters a run's stepping
+mode sets (ROS-free; shared by simulator and replay, run_scenario and the launch file).
 
 The publisher keeps at most ``window`` steps outstanding: published, but not yet reported
 (their status ``step``) by every robot. A window of 1 is strict lockstep; a larger one
@@ -10,6 +11,20 @@ true is rejected: a step not yet published (a forged or stale status would other
 make the publisher skip ahead), or a step below one the robot already reported.
 """
 import collections
+
+
+def robot_stepping_parameters(synchronous, fusion):
+    """FastSLAM node parameters that follow from the run's stepping mode and fusion.
+
+    A synchronous robot waits for the broker's answer to each step (with fusion), and never
+    predicts on odometry alone: every step brings an observation set, and a robot catching
+    up (restarted, or reading its odometry ahead of its observations) would otherwise
+    predict past observations still queued and reject them as out of order.
+    """
+    parameters = {'fusion_enabled': fusion, 'wait_for_fusion': fusion and synchronous}
+    if synchronous:
+        parameters['max_prediction_interval_s'] = 0.0
+    return parameters
 
 
 class Lockstep:

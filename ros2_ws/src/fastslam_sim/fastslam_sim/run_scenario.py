@@ -40,6 +40,7 @@ from .bag_io import BagError, topic_counts
 from .core.scenario import ScenarioError, load_scenario, shipped_scenario_path
 from .evaluation import EvaluationError
 from .launcher import Launcher, executable
+from .lockstep import robot_stepping_parameters
 
 FUSION_CHOICES = ('none', 'mean', 'inverse_covariance', 'covariance_intersection')
 FUSION_MODES = ('information_update', 'replace')
@@ -266,17 +267,12 @@ class RunPlan:
             'use_sim_time': True,
             'num_particles': self.particles,
             'seed': self.seed * 1000 + index + 1,
-            'fusion_enabled': self.fusion != 'none',
             'fusion_mode': self.fusion_mode,
-            'wait_for_fusion': self.fusion != 'none' and self.options.mode == 'synchronous',
             'fusion_wait_timeout_s': self.options.sync_timeout_s * 2 / 3,
             'required_output_subscribers': 1,  # the recorder sees every step
+            **robot_stepping_parameters(self.options.mode == 'synchronous',
+                                        self.fusion != 'none'),
         })
-        if self.options.mode == 'synchronous':
-            # Every step brings an observation set. A robot catching up (restarted, or
-            # reading its odometry ahead of its observations) must not predict past the
-            # observations still queued: it would reject them as out of order.
-            parameters['max_prediction_interval_s'] = 0.0
         return parameters
 
     def broker_parameters(self):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path
+from fastslam_sim.lockstep import robot_stepping_parameters
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
@@ -42,8 +43,8 @@ def nodes_for(context):
             namespace=robot, output='screen',
             parameters=[share('fastslam_robot', 'config', 'fastslam_robot.yaml'), {
                 'num_particles': int(LaunchConfiguration('num_particles').perform(context)),
-                'seed': index + 1, 'fusion_enabled': fusion,
-                'wait_for_fusion': fusion and synchronous, 'use_sim_time': True}]))
+                'seed': index + 1, 'use_sim_time': True,
+                **robot_stepping_parameters(synchronous, fusion)}]))
     return nodes
 
 

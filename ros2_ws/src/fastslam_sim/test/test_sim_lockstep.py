@@ -1,6 +1,6 @@
 """Lockstep bookkeeping of the feeders: who a step waits for, and which reports count."""
 import pytest
-from fastslam_sim.lockstep import Lockstep
+from fastslam_sim.lockstep import Lockstep, robot_stepping_parameters
 
 
 def test_a_step_waits_for_every_robot_until_the_timeout():
@@ -65,3 +65,13 @@ def test_the_timeout_runs_from_the_oldest_outstanding_step():
 def test_a_window_below_one_is_refused():
     with pytest.raises(ValueError, match='window must be at least 1'):
         Lockstep(['robot1'], timeout_s=1.0, window=0)
+
+
+def test_stepping_parameters_of_each_mode():
+    assert robot_stepping_parameters(True, True) == {
+        'fusion_enabled': True, 'wait_for_fusion': True, 'max_prediction_interval_s': 0.0}
+    assert robot_stepping_parameters(True, False) == {
+        'fusion_enabled': False, 'wait_for_fusion': False, 'max_prediction_interval_s': 0.0}
+    # Free-running robots keep their own prediction interval and do not wait.
+    assert robot_stepping_parameters(False, True) == {
+        'fusion_enabled': True, 'wait_for_fusion': False}
