@@ -47,8 +47,11 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(REPO / 'ros2_ws' / 'src' / 'fastslam_sim')]
+sys.path[:0] = [str(REPO / 'ros2_ws' / 'src' / package)
+                for package in ('fastslam_sim', 'fastslam_robot')]
 
+from fastslam_robot.core import FastSlam, FastSlamConfig, Observations  # noqa: E402
+from fastslam_robot.core.odometry import OdometryTrack  # noqa: E402
 from fastslam_sim import mrclam  # noqa: E402
 
 DEFAULT_DATASET = REPO.parent / 'shared' / 'datasets' / 'mrclam' / 'MRCLAM_Dataset7'
@@ -265,9 +268,9 @@ def main(argv=None):
               f'{robots[r_in, 0].std():.3f} m, {robots[r_in, 1].std():.4f} rad')
 
     figures = dict(motion_noise=motion_noise, uncorrected=uncorrected, odometry_lag_s=lag,
-                   turn_speed_scale=turn_scale, lag_mse=lag_mse, robot_scales=robot_scales, range_std_m=round(a, 4),
-                   range_std_per_m=round(b, 4), bearing_std_rad=round(bearing_std, 4),
-                   dataset=dataset.name, odo=odo, chosen=chosen, landmarks=landmarks,
+                   turn_speed_scale=turn_scale, lag_mse=lag_mse, robot_scales=robot_scales,
+                   range_std_m=round(a, 4), range_std_per_m=round(b, 4),
+                   bearing_std_rad=round(bearing_std, 4), dataset=dataset.name, odo=odo, chosen=chosen, landmarks=landmarks,
                    inliers=inliers, median=median, scale=scale, bins=bins, gaps=gaps)
     if options.write:
         CONFIG_PATH.write_text(config_text(figures))
@@ -378,8 +381,6 @@ def filter_check(dataset, figures, duration_s=300.0, particles=100):
 
 def filter_config(**fields):
     """FastSlamConfig with the bounds of config/mrclam.yaml and ``fields``."""
-    sys.path[:0] = [str(REPO / 'ros2_ws' / 'src' / 'fastslam_robot')]
-    from fastslam_robot.core import FastSlamConfig
     return FastSlamConfig(**{**dict(max_observation_range_m=12.0, max_step_distance_m=0.5,
                                     max_step_rotation_rad=1.0), **fields}).validate()
 
@@ -392,8 +393,6 @@ def offline_run(conversion, name, config, rng, true_map=False, still_without_noi
     (``replace``); ``still_without_noise`` skips zero controls (no diffusion at rest).
     Returns the position error [m] at each step end, shape (steps,).
     """
-    from fastslam_robot.core import FastSlam, Observations
-    from fastslam_robot.core.odometry import OdometryTrack
     robot = conversion.robots[name]
     truth = mrclam.interpolate_poses(conversion.step_ends_ns, robot.ground_truth_ns,
                                      robot.ground_truth)
