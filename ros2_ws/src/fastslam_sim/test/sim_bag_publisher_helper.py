@@ -4,9 +4,9 @@
         [--watch-ready TOPIC]
 
 Publishes the latched topic at once, waits until each topic's publisher is matched by a
-subscription (the recorder's), then publishes ``--count`` messages per topic, round robin,
-with values derived from the index i (see :func:`expected_fields`), waits until all are
-acknowledged and stays alive until SIGINT/SIGTERM. Prints one line per event, for the test
+subscription (the recorder's) and the latched message is acknowledged, then publishes
+``--count`` messages per topic, round robin, with values derived from the index i (see
+:func:`expected_fields`), waits until all are acknowledged and stays alive until SIGINT/SIGTERM. Prints one line per event, for the test
 to wait on: ``matched``, ``acked``, ``ready`` (True seen on --watch-ready).
 """
 import argparse
@@ -113,6 +113,9 @@ def main():
             publishers[key].publish(build_message(key, 0, args.poses))
     while not stop and any(p.get_subscription_count() == 0 for p in publishers.values()):
         rclpy.spin_once(node, timeout_sec=0.05)
+    for key in keys:  # the latched message reaches the recorder before the stream
+        if TOPICS[key][3]:
+            publishers[key].wait_for_all_acked(Duration(seconds=20))
     print('matched', flush=True)
     volatile = [key for key in keys if not TOPICS[key][3]]
     for i in range(args.count):
