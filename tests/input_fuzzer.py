@@ -1,7 +1,7 @@
 """A separate process that publishes malformed inputs into a running run (a test helper).
 
     python input_fuzzer.py --bag CLEAN_RUN --robot robot1 --per-topic 10000 --by-step 400 \
-        --ready-file FILE
+        --ready-file FILE --run-over-file FILE
 
 Publishes ``--per-topic`` garbage messages on each input of the run's nodes: the robot's
 odom and landmark_observations, the fused map topic (every robot's), the broker's
@@ -29,8 +29,10 @@ from the real ones (the feeder and the robots do not read those fields).
 
 ``--ready-file`` is created once every input but the robot's status has its subscribers:
 a run that holds its feeder until then gets garbage from its first steps on (a replay
-without garbage runs a few hundred steps a second). Prints, at the end, one JSON object:
-the robot's step at each batch sent and, per topic, the messages sent per kind and the
+without garbage runs a few hundred steps a second). ``--run-over-file`` is made by whoever
+runs the run, once it is over: the fuzzer stops then if it has not sent everything.
+Prints, at the end, one JSON object: the robot's step at each batch sent, what this process
+saw of the run (for a failed one) and, per topic, the messages sent per kind and the
 rejections expected per reason.
 Exits 1 if it could not send them all, or not every subscriber acknowledged them.
 """
@@ -130,6 +132,7 @@ FIRST_STEP = 5
 JUMP_M = (5.0, 100.0)
 TURN_RAD = (2.8, 3.1)
 UINT64_MAX = 2**64 - 1
+REPORT_PAUSE_S = 2.0  # a pause of the robot's reports worth logging (the test steps at 10 Hz)
 
 
 def stamp(seconds):
@@ -163,6 +166,7 @@ class InputFuzzer:
         self.step_stamps = [t for t, _ in steps]
         self.rng = np.random.default_rng(seed)
         self.reported = None  # last step the robot reported (set while spinning)
+        self.statuses_taken = collections.Counter()  # 'robot', 'forged': for the report
         self.new_report = threading.Event()
         self.step = None  # the step k a message is built against: the last reported one
         self.sent = {topic: collections.Counter() for topic in REQUIRED_SUBSCRIBERS}
@@ -183,6 +187,7 @@ class InputFuzzer:
         node.create_subscription(RobotStatus, f'/{robot}/status', self.on_status, STREAM_QOS)
 
     def on_status(self, msg):
+        self.statuses_taken['robot' if msg.particles > 0 else 'forged'] += 1
         if msg.particles > 0 and (self.reported is None or msg.step > self.reported):
             self.reported = msg.step  # the robot's, not a forged one
             self.new_report.set()
@@ -399,6 +404,9 @@ class InputFuzzer:
 def send_during_run(fuzzer, args):
     """Send batches as the robot reports steps, until all are sent or the run is over.
 
+    Logs to stderr, with the robot's step, each change in a topic's matched subscribers and
+    each pause of the robot's reports longer than REPORT_PAUSE_S.
+
     Returns
     -------
     list of int
@@ -406,18 +414,29 @@ def send_during_run(fuzzer, args):
     """
     batch_steps = []
     first_step = {}  # topic -> the robot's step when it was first matched
+    subscriptions = {}  # topic -> matched subscribers when last looked at
     deadline = time.monotonic() + args.timeout_s
-    reported_at = time.monotonic()
+    reported_at = None
     while not fuzzer.done(args.per_topic) and time.monotonic() < deadline:
         if args.ready_file and not args.ready_file.exists() and all(
                 fuzzer.matched(topic) for topic in fuzzer.sent if topic != 'status'):
             args.ready_file.touch()
         if not fuzzer.new_report.wait(timeout=0.05):  # (and look at the matching again)
-            if batch_steps and time.monotonic() - reported_at > args.idle_s:
-                break  # the run is over
+            if args.run_over_file and args.run_over_file.exists():
+                break
             continue
         fuzzer.new_report.clear()
-        reported_at, step = time.monotonic(), fuzzer.reported
+        step, now = fuzzer.reported, time.monotonic()
+        if reported_at is not None and now - reported_at > REPORT_PAUSE_S:
+            print(f'step {step}: the first report for {now - reported_at:.1f} s',
+                  file=sys.stderr, flush=True)
+        reported_at = now
+        for topic, publisher in fuzzer.publishers.items():
+            count = publisher.get_subscription_count()
+            if subscriptions.get(topic) != count:
+                print(f'step {step}: {topic} has {count} subscribers', file=sys.stderr,
+                      flush=True)
+                subscriptions[topic] = count
         ready = [topic for topic in fuzzer.sent if fuzzer.matched(topic)]
         if step < FIRST_STEP or not ready:
             continue
@@ -444,8 +463,8 @@ def main():
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--ready-file', type=Path,
                         help="created once every input but the robot's status is matched")
-    parser.add_argument('--idle-s', type=float, default=15.0,
-                        help='give up when the robot reported no new step for this long [s]')
+    parser.add_argument('--run-over-file', type=Path,
+                        help='give up once this file exists (the run is over)')
     parser.add_argument('--timeout-s', type=float, default=600.0)
     args = parser.parse_args()
     steps = recorded_steps(args.bag, args.robot)
@@ -458,12 +477,18 @@ def main():
     spinner.start()
     try:
         batch_steps = send_during_run(fuzzer, args)
+        spinning = spinner.is_alive()
         acknowledged = fuzzer.all_acknowledged(timeout_s=60.0)
     finally:
         executor.shutdown()
         spinner.join()
     print(json.dumps({
         'batch_steps': batch_steps,
+        # For a failed run: what this process saw of the robot, and whom it had matched.
+        'last_reported_step': fuzzer.reported, 'statuses_taken': dict(fuzzer.statuses_taken),
+        'spinning_at_end': spinning, 'acknowledged': acknowledged,
+        'subscriptions': {topic: publisher.get_subscription_count()
+                          for topic, publisher in fuzzer.publishers.items()},
         'topics': {topic: {'sent': dict(fuzzer.sent[topic]),
                            'expected_rejections': dict(fuzzer.expected[topic])}
                    for topic in fuzzer.sent}}), flush=True)

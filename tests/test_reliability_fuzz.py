@@ -53,11 +53,14 @@ def runs(tmp_path_factory, module_ros_env):
     bounds.write_text(yaml.safe_dump(BOUNDS))
     clean = run_scenario(env, root / 'clean', '--scenario', 'paper_two_robots',
                          '--seed', '5', '--robot-params', str(bounds), '--no-evaluate')
-    matched = root / 'fuzzer_matched'
+    matched, run_over = root / 'fuzzer_matched', root / 'run_over'
+    errors = root / 'fuzzer_stderr.txt'  # (a file: the test reads no pipe during the run)
     fuzzer = subprocess.Popen([sys.executable, str(FUZZER), '--bag', str(clean),
                                '--robot', 'robot1', '--per-topic', str(PER_TOPIC),
-                               '--by-step', '400', '--ready-file', str(matched)],
-                              env=env, stdout=subprocess.PIPE, text=True)
+                               '--by-step', '400', '--ready-file', str(matched),
+                               '--run-over-file', str(run_over)],
+                              env=env, stdout=subprocess.PIPE, stderr=errors.open('w'),
+                              text=True)
     # The player starts once the fuzzer is matched with the other nodes (it would run a
     # few hundred steps before the fuzzer found it and them otherwise).
     hold = shlex.join(['sh', '-c', 'until [ -e "$0" ]; do sleep 0.05; done; exec "$@"',
@@ -66,12 +69,13 @@ def runs(tmp_path_factory, module_ros_env):
         fuzzed = run_scenario(env, root / 'fuzzed', '--replay', str(clean),
                               '--rate-hz', str(RATE_HZ), '--node-prefix', f'feeder={hold}',
                               '--timeout-s', '300', '--no-evaluate')
+        run_over.touch()
         output, _ = fuzzer.communicate(timeout=120)
     finally:
         if fuzzer.poll() is None:
             fuzzer.kill()
             fuzzer.wait()
-    assert fuzzer.returncode == 0, output
+    assert fuzzer.returncode == 0, output + errors.read_text()[-3000:]
     (report,) = [line for line in output.splitlines() if line.startswith('{')]
     (root / 'fuzzer_report.json').write_text(report)  # for a person looking at the runs
     return clean, fuzzed, json.loads(report)
