@@ -9,12 +9,13 @@ import yaml
 from fastslam_sim.launcher import executable
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
-from run_helpers import map_rows, pose_rows, run_scenario
+from run_helpers import map_rows, messages, pose_rows, run_scenario
 
 SUMMARY_KEYS = {'scenario', 'seed', 'particles', 'fusion', 'steps', 'wall_s', 'steps_per_s',
                 'first_common_landmark_step', 'messages', 'robots'}
 ROBOT_KEYS = {'pose_rmse_m', 'final_pose_error_m', 'landmark_rmse_m', 'shared_landmark_rmse_m',
               'landmarks_seen'}
+PATH_POSES = 50  # path_max_poses of a replay
 
 
 @pytest.fixture(scope='module')
@@ -87,12 +88,22 @@ def test_replay_with_its_own_parameters_reproduces_the_estimates(recorded, tmp_p
 
 def test_replay_with_other_parameters(recorded, tmp_path):
     env, run = recorded
+    robot_params = tmp_path / 'robot.yaml'
+    robot_params.write_text(yaml.safe_dump({'path_max_poses': PATH_POSES}))
     replay = run_scenario(env, tmp_path / 'replay', '--replay', str(run), '--particles', '30',
-                          '--fusion', 'none')
+                          '--fusion', 'none', '--robot-params', str(robot_params))
     summary = json.loads((replay / 'summary.json').read_text())
     assert summary['particles'] == 30 and summary['fusion'] == 'none'
     assert '/fleet/fused_landmarks' not in summary['messages']
-    assert not np.array_equal(pose_rows(replay, 'robot1'), pose_rows(run, 'robot1'))
+    poses = pose_rows(replay, 'robot1')
+    assert not np.array_equal(poses, pose_rows(run, 'robot1'))
+    # The path holds the latest PATH_POSES poses only.
+    last_path = messages(replay, '/robot1/path')[-1]
+    kept = np.array([[p.header.stamp.sec + p.header.stamp.nanosec * 1e-9, p.pose.position.x,
+                      p.pose.position.y] for p in last_path.poses])
+    (end,) = np.flatnonzero(poses[:, 0] == kept[-1, 0])
+    assert len(kept) == PATH_POSES < end
+    np.testing.assert_array_equal(kept, poses[end + 1 - PATH_POSES:end + 1, :3])
 
 
 @pytest.mark.parametrize('damage', ['truncated', 'garbage', 'missing'])

@@ -153,6 +153,9 @@ def _parameter_table(defaults: FastSlamConfig):
         ('visualization_every_n_steps', 10, _descriptor(
             'Publish particles, path and markers every n-th step (they cost more to send than '
             'the filter step itself)', integer_range=(1, 1000000))),
+        ('path_max_poses', 10000, _descriptor(
+            'Poses the path keeps, the latest (each published path carries them all); '
+            '0: the whole run', integer_range=(0, 10000000))),
     ]
 
 
@@ -184,6 +187,7 @@ class FastSlamNode(Node):
         self.max_prediction_interval_s = value('max_prediction_interval_s')
         self.max_stamp_lead_s = value('max_stamp_lead_s')
         self.visualization_every = value('visualization_every_n_steps')
+        self.path_max_poses = value('path_max_poses')
         self.fused_topic = value('fused_topic')
         self.required_output_subscribers = value('required_output_subscribers')
         self.outputs_matched = self.required_output_subscribers == 0
@@ -454,6 +458,8 @@ class FastSlamNode(Node):
         mean = self.publish_pose(stamp)
         self.path.header.stamp = header.stamp
         self.path.poses.append(conversions.pose_stamped_message(mean, header))
+        if 0 < self.path_max_poses < len(self.path.poses):
+            del self.path.poses[0]
         estimates = self.slam.landmark_estimates()
         self.map_pub.publish(conversions.landmark_estimates_message(
             estimates, header, self.robot_id, step, (self.robot_id,)))
