@@ -2,9 +2,13 @@
 
 launch/launch_ros are not installable here, so the files are checked statically: they
 parse, define generate_launch_description, and every Node(package=, executable=) they
-start is an executable installed where `ros2 launch` looks for it.
+start is an executable installed where `ros2 launch` looks for it. The whole-run launch
+file's node list is built against stand-ins of launch and launch_ros, and checked.
 """
 import ast
+import importlib.util
+import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -38,3 +42,85 @@ def test_launch_file_starts_installed_executables(path):
     for node_package, executable in nodes:
         assert (REPO / 'ros2_ws' / 'install' / node_package / 'lib' / node_package /
                 executable).is_file(), (node_package, executable)
+
+
+def launch_module(path, monkeypatch):
+    """A launch file imported against minimal stand-ins of launch and launch_ros.
+
+    The stand-ins record what they are given; LaunchConfiguration(name).perform(context)
+    is context[name].
+    """
+    class Recorded:
+        def __init__(self, *args, **kwargs):
+            self.args, self.kwargs = args, kwargs
+
+    class LaunchConfiguration:
+        def __init__(self, name):
+            self.name = name
+
+        def perform(self, context):
+            return context[self.name]
+
+    stand_ins = {'launch': {'LaunchDescription': Recorded},
+                 'launch.actions': {'DeclareLaunchArgument': Recorded, 'OpaqueFunction': Recorded},
+                 'launch.substitutions': {'LaunchConfiguration': LaunchConfiguration},
+                 'launch_ros': {}, 'launch_ros.actions': {'Node': Recorded}}
+    for name, attributes in stand_ins.items():
+        module = types.ModuleType(name)
+        module.__dict__.update(attributes)
+        monkeypatch.setitem(sys.modules, name, module)
+    spec = importlib.util.spec_from_file_location(path.stem.replace('.', '_'), path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def declared_parameters(package):
+    if package == 'fastslam_robot':
+        from fastslam_robot.core import FastSlamConfig
+        from fastslam_robot.robot_node import _parameter_table
+        table = _parameter_table(FastSlamConfig())
+    elif package == 'landmark_broker':
+        from landmark_broker.broker_node import PARAMETERS as table
+    else:
+        from fastslam_sim.input_feeder import FEEDER_PARAMETERS
+        from fastslam_sim.simulator_node import SIMULATOR_PARAMETERS
+        table = FEEDER_PARAMETERS + SIMULATOR_PARAMETERS
+    return {name for name, _, _ in table} | {'use_sim_time'}
+
+
+# What run_scenario gives the nodes beyond the launch file: waits for its recorder, and
+# timeouts from its --sync-timeout-s (the launch file leaves the nodes' defaults).
+RUN_SCENARIO_ONLY = {'fastslam_robot': {'required_output_subscribers', 'fusion_wait_timeout_s'},
+                     'landmark_broker': {'required_output_subscribers', 'sync_wait_timeout_s'},
+                     'fastslam_sim': set()}
+
+
+@pytest.mark.parametrize('mode', ['synchronous', 'free_running'])
+def test_whole_run_launch_file_gives_the_nodes_what_run_scenario_does(monkeypatch, mode):
+    from fastslam_sim.run_scenario import RunPlan, parse_args
+    path = REPO / 'ros2_ws' / 'src' / 'fastslam_sim' / 'launch' / 'multi_robot_fastslam.launch.py'
+    launch = launch_module(path, monkeypatch)
+    context = {'scenario': 'four_robots', 'strategy': 'mean', 'num_particles': '70',
+               'mode': mode, 'seed': '7', 'fusion_mode': 'replace'}
+    nodes = [node.kwargs for node in launch.nodes_for(context)]
+    plan = RunPlan(parse_args(['--scenario', 'four_robots', '--fusion', 'mean', '--particles',
+                               '70', '--mode', mode, '--seed', '7', '--fusion-mode', 'replace',
+                               '--out', 'unused']))
+    assert [(n['package'], n.get('namespace')) for n in nodes] == [
+        ('fastslam_sim', None), ('landmark_broker', None),
+        *[('fastslam_robot', robot) for robot in plan.robots]]
+    expected = [{'scenario': str(plan.scenario_path), 'mode': mode, 'seed': 7},
+                plan.broker_parameters(),
+                *[plan.robot_parameters(index, robot) for index, robot in enumerate(plan.robots)]]
+    for node, wanted in zip(nodes, expected):
+        parameter_file, overrides = node['parameters']
+        assert Path(parameter_file).is_file()
+        assert set(overrides) <= declared_parameters(node['package']), node['package']
+        # The rest are the nodes' defaults, which run_scenario leaves too.
+        assert set(wanted) - set(overrides) == RUN_SCENARIO_ONLY[node['package']]
+        assert {name: wanted[name] for name in overrides} == overrides, node['package']
+    for node in nodes[2:]:  # the filters are told the simulated noise
+        robot = node['parameters'][1]
+        assert robot['motion_noise'] == plan.scenario.motion_noise.ravel().tolist()
+        assert robot['observation_noise'] == plan.scenario.observation_noise.ravel().tolist()

@@ -37,7 +37,8 @@ from pathlib import Path
 import yaml
 
 from .bag_io import BagError, topic_counts
-from .core.scenario import ScenarioError, load_scenario, shipped_scenario_path
+from .core.scenario import (ScenarioError, load_scenario, robot_filter_seed,
+                            shipped_scenario_path)
 from .evaluation import EvaluationError
 from .launcher import Launcher, executable
 from .lockstep import robot_stepping_parameters
@@ -257,16 +258,13 @@ class RunPlan:
         """The FastSLAM node parameters of one robot."""
         parameters = dict(self.previous_robot_parameters.get(robot, {}))
         if self.scenario is not None:
-            # The filter is told the noise the world is simulated with.
-            parameters['motion_noise'] = [float(v) for v in self.scenario.motion_noise.ravel()]
-            parameters['observation_noise'] = [float(v) for v in
-                                               self.scenario.observation_noise.ravel()]
+            parameters.update(self.scenario.filter_noise_parameters())
         if self.options.robot_params:
             parameters.update(yaml.safe_load(Path(self.options.robot_params).read_text()) or {})
         parameters.update({
             'use_sim_time': True,
             'num_particles': self.particles,
-            'seed': self.seed * 1000 + index + 1,
+            'seed': robot_filter_seed(self.seed, index),
             'fusion_mode': self.fusion_mode,
             'fusion_wait_timeout_s': self.options.sync_timeout_s * 2 / 3,
             'required_output_subscribers': 1,  # the recorder sees every step

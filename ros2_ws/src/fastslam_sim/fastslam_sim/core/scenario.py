@@ -178,6 +178,11 @@ class Scenario:
         """tuple of str: robot names in file order."""
         return tuple(robot.name for robot in self.robots)
 
+    def filter_noise_parameters(self):
+        """FastSLAM node parameters telling the filter the noise the world is simulated with."""
+        return {'motion_noise': [float(v) for v in self.motion_noise.ravel()],
+                'observation_noise': [float(v) for v in self.observation_noise.ravel()]}
+
     def robot(self, name):
         """The :class:`RobotSpec` called ``name``; KeyError if there is none."""
         for robot in self.robots:
@@ -370,6 +375,11 @@ def _read_robots(reader, value, field, steps):
         controls = _read_controls(reader, entry['controls'], f'{key}.controls', steps)
         robots.append(RobotSpec(name=name, start_pose=(x, y, theta), controls=controls))
     return tuple(robots)
+
+
+def robot_filter_seed(run_seed, index):
+    """The FastSLAM seed of a run's ``index``-th robot (0-based): distinct per robot and run."""
+    return run_seed * 1000 + index + 1
 
 
 def load_scenario(path):
