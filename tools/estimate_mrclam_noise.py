@@ -56,6 +56,9 @@ from fastslam_sim import mrclam  # noqa: E402
 
 DEFAULT_DATASET = REPO.parent / 'shared' / 'datasets' / 'mrclam' / 'MRCLAM_Dataset7'
 CONFIG_PATH = REPO / 'ros2_ws' / 'src' / 'fastslam_sim' / 'config' / 'mrclam.yaml'
+# Input bounds of the robot nodes on this data: written into CONFIG_PATH, used offline.
+NODE_BOUNDS = dict(max_observation_range_m=12.0, max_step_distance_m=0.5,
+                   max_step_rotation_rad=1.0)
 WINDOWS = (1, 13, 67, 335, 670)  # increments: one, one 0.2 s step, ~1 s, ~5 s, ~10 s
 CHOSEN_WINDOW = 335
 MAX_INCREMENT_S = 0.1  # increments across longer odometry gaps are left out of the statistics
@@ -346,9 +349,9 @@ fastslam_node:
   motion_noise: [{mn[0]}, 0.0, 0.0, {mn[3]}]
   # Q for observations without a covariance of their own; every imported one has its own.
   observation_noise: [0.04, 0.0, 0.0, 0.04]
-  max_observation_range_m: 12.0   # ranges in the data reach 8.4 m; a farther one would reject its whole set
-  max_step_distance_m: 0.5        # |d| of one increment: at most 0.086 m/s over a 1.4 s odometry gap
-  max_step_rotation_rad: 1.0      # |dth| of one increment: at most 0.57 rad/s over 1.4 s
+  max_observation_range_m: {NODE_BOUNDS['max_observation_range_m']}   # ranges in the data reach 8.4 m; a farther one would reject its whole set
+  max_step_distance_m: {NODE_BOUNDS['max_step_distance_m']}        # |d| of one increment: at most 0.086 m/s over a 1.4 s odometry gap
+  max_step_rotation_rad: {NODE_BOUNDS['max_step_rotation_rad']}      # |dth| of one increment: at most 0.57 rad/s over 1.4 s
   initial_pose_from_odometry: true  # odometry starts at the true start pose (the dataset gives it)
   resampling: "ess"
   ess_threshold: 0.5
@@ -380,9 +383,8 @@ def filter_check(dataset, figures, duration_s=300.0, particles=100):
 
 
 def filter_config(**fields):
-    """FastSlamConfig with the bounds of config/mrclam.yaml and ``fields``."""
-    return FastSlamConfig(**{**dict(max_observation_range_m=12.0, max_step_distance_m=0.5,
-                                    max_step_rotation_rad=1.0), **fields}).validate()
+    """FastSlamConfig with the bounds of config/mrclam.yaml (NODE_BOUNDS) and ``fields``."""
+    return FastSlamConfig(**{**NODE_BOUNDS, **fields}).validate()
 
 
 def offline_run(conversion, name, config, rng, true_map=False, still_without_noise=False):
