@@ -12,6 +12,7 @@ import types
 from pathlib import Path
 
 import pytest
+from declared_parameters import declared_parameters
 
 REPO = Path(__file__).resolve().parents[1]
 LAUNCH_FILES = sorted((REPO / 'ros2_ws' / 'src').glob('*/launch/*.launch.py'))
@@ -75,20 +76,6 @@ def launch_module(path, monkeypatch):
     return module
 
 
-def declared_parameters(package):
-    if package == 'fastslam_robot':
-        from fastslam_robot.core import FastSlamConfig
-        from fastslam_robot.robot_node import _parameter_table
-        table = _parameter_table(FastSlamConfig())
-    elif package == 'landmark_broker':
-        from landmark_broker.broker_node import PARAMETERS as table
-    else:
-        from fastslam_sim.input_feeder import FEEDER_PARAMETERS
-        from fastslam_sim.simulator_node import SIMULATOR_PARAMETERS
-        table = FEEDER_PARAMETERS + SIMULATOR_PARAMETERS
-    return {name for name, _, _ in table} | {'use_sim_time'}
-
-
 # What run_scenario gives the nodes beyond the launch file: waits for its recorder, and
 # timeouts from its --sync-timeout-s (the launch file leaves the nodes' defaults).
 RUN_SCENARIO_ONLY = {'fastslam_robot': {'required_output_subscribers', 'fusion_wait_timeout_s'},
@@ -116,7 +103,8 @@ def test_whole_run_launch_file_gives_the_nodes_what_run_scenario_does(monkeypatc
     for node, wanted in zip(nodes, expected):
         parameter_file, overrides = node['parameters']
         assert Path(parameter_file).is_file()
-        assert set(overrides) <= declared_parameters(node['package']), node['package']
+        declared = {name for name, _, _ in declared_parameters(node['package'])}
+        assert set(overrides) <= declared | {'use_sim_time'}, node['package']
         # The rest are the nodes' defaults, which run_scenario leaves too.
         assert set(wanted) - set(overrides) == RUN_SCENARIO_ONLY[node['package']]
         assert {name: wanted[name] for name in overrides} == overrides, node['package']
