@@ -6,8 +6,9 @@
 Publishes the latched topic at once, waits until each topic's publisher is matched by a
 subscription (the recorder's) and the latched message is acknowledged, then publishes
 ``--count`` messages per topic, round robin, with values derived from the index i (see
-:func:`expected_fields`), waits until all are acknowledged and stays alive until SIGINT/SIGTERM. Prints one line per event, for the test
-to wait on: ``matched``, ``acked``, ``ready`` (True seen on --watch-ready).
+:func:`expected_fields`), waits until all are acknowledged and stays alive until
+SIGINT/SIGTERM. Prints one line per event, for the test to wait on: ``matched``, ``acked``,
+``ready`` (True seen on --watch-ready).
 """
 import argparse
 import signal
