@@ -2,7 +2,11 @@
 
 Every test that starts nodes gets its own ROS_DOMAIN_ID with discovery limited to this
 host, so parallel runs and other DDS programs on the machine cannot cross-talk.
+
+The ids are drawn from FASTSLAM_TEST_DOMAINS="LO-HI" (inclusive; default 20-200), so that
+two test sessions on one machine can be given disjoint ranges.
 """
+import collections
 import os
 import random
 import time
@@ -12,19 +16,58 @@ import pytest
 
 REPO = Path(__file__).resolve().parent
 
-# Domain ids handed out in this pytest process; Fast DDS maps domains 0..232 to ports.
-_used_domains = set()
+# Fast DDS maps domains 0..232 to ports.
+DOMAIN_RANGE_VARIABLE = 'FASTSLAM_TEST_DOMAINS'
+DEFAULT_DOMAIN_RANGE = (20, 200)
+MAX_DOMAIN_ID = 232
+
+
+def domain_range(text):
+    """``(lo, hi)`` of a ``"LO-HI"`` range of ROS domain ids (inclusive); empty: the default.
+
+    Raises
+    ------
+    ValueError
+        Not two integers ``LO-HI`` with ``0 <= LO <= HI <= 232``.
+    """
+    if text is None or not text.strip():
+        return DEFAULT_DOMAIN_RANGE
+    low, separator, high = text.strip().partition('-')
+    if not (separator and low.strip().isdigit() and high.strip().isdigit()):
+        raise ValueError(f'{DOMAIN_RANGE_VARIABLE}={text!r}: expected "LO-HI", two integers, '
+                         'e.g. "121-200"')
+    low, high = int(low), int(high)
+    if not 0 <= low <= high <= MAX_DOMAIN_ID:
+        raise ValueError(f'{DOMAIN_RANGE_VARIABLE}={text!r}: need 0 <= LO <= HI <= '
+                         f'{MAX_DOMAIN_ID} (Fast DDS maps domains 0..{MAX_DOMAIN_ID} to ports)')
+    return low, high
+
+
+def pytest_configure(config):
+    """Check FASTSLAM_TEST_DOMAINS before any test runs: a bad value stops the session."""
+    try:
+        domain_range(os.environ.get(DOMAIN_RANGE_VARIABLE))
+    except ValueError as error:
+        raise pytest.UsageError(str(error)) from None
+
+
+# Domain ids handed out in this pytest process, oldest first. Once every id of the range
+# has been handed out, the oldest is handed out again (its test has long finished).
+_used_domains = collections.deque()
 _domain_rng = random.Random(os.getpid() ^ time.time_ns())
 
 os.environ.setdefault('ROS_PYTHON_CHECK_FIELDS', '1')
 
 
 def _fresh_domain_id() -> int:
-    while True:
-        domain = _domain_rng.randint(20, 200)
-        if domain not in _used_domains:
-            _used_domains.add(domain)
-            return domain
+    low, high = domain_range(os.environ.get(DOMAIN_RANGE_VARIABLE))
+    free = sorted(set(range(low, high + 1)) - set(_used_domains))
+    if free:
+        domain = _domain_rng.choice(free)
+    else:
+        domain = _used_domains.popleft()
+    _used_domains.append(domain)
+    return domain
 
 
 def _isolated_env():
