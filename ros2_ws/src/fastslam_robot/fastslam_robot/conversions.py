@@ -5,8 +5,9 @@ Everything here is a plain function of messages and arrays: no node, no ``rclpy.
 import math
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from fastslam_msgs.msg import LandmarkEstimate, LandmarkEstimateArray
+# Shared with the other packages (and re-exported for the node).
+from fastslam_util.conversions import pose_message, quaternion_of_yaw, stamp_to_seconds, yaw_of
 from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Quaternion
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
@@ -19,24 +20,9 @@ ELLIPSE_SIGMAS = 2.0
 QUATERNION_NORM_TOLERANCE = 0.01
 
 
-def stamp_to_seconds(stamp: Time) -> float:
-    """A ``builtin_interfaces/Time`` as seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def yaw_of(q: Quaternion) -> float:
-    """Heading [rad] of a quaternion (rotation about z)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 def is_unit_quaternion(q: Quaternion) -> bool:
     """True for a quaternion of norm 1 within ``QUATERNION_NORM_TOLERANCE`` (False for NaN)."""
     return abs(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w - 1.0) <= QUATERNION_NORM_TOLERANCE
-
-
-def quaternion_of_yaw(yaw: float) -> Quaternion:
-    """A rotation of ``yaw`` [rad] about z."""
-    return Quaternion(z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
 
 
 def odometry_sample(msg):
@@ -59,12 +45,6 @@ def observations_from_message(msg) -> Observations:
                                dtype=float).reshape(count, 2, 2)
     return Observations(ids=ids, xy=xy, covariances=covariances,
                         has_covariance=has_covariance if covariances is not None else None)
-
-
-def pose_message(mean) -> Pose:
-    """A planar pose ``(x, y, th)`` as ``geometry_msgs/Pose``."""
-    return Pose(position=Point(x=float(mean[0]), y=float(mean[1])),
-                orientation=quaternion_of_yaw(float(mean[2])))
 
 
 def pose_with_covariance_message(mean, covariance, header: Header) -> PoseWithCovarianceStamped:

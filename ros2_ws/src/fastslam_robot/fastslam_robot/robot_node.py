@@ -10,47 +10,30 @@ Topics (relative, so the namespace places the robot; QoS in README):
        landmark_markers (visualization_msgs/MarkerArray), status (fastslam_msgs/RobotStatus),
        <estimates_topic> (fastslam_msgs/LandmarkEstimateArray, to the landmark broker)
 """
-import argparse
 import bisect
 import collections
-import signal
 import sys
 import time
 
 import numpy as np
-import rclpy
 from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, RobotStatus
-from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
-from rclpy.experimental import EventsExecutor
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
-from std_msgs.msg import Header
+from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
+from fastslam_util.parameters import declare_parameters, descriptor
+from fastslam_util.qos import reliable_keep_last
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
+from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from . import conversions
-from .core import FastSlam, FastSlamConfig, InvalidInputError
+from .core import ConfigError, FastSlam, FastSlamConfig, InvalidInputError
 from .core.odometry import OdometryTrack
 
-
-def reliable_keep_last(depth, durability=DurabilityPolicy.VOLATILE):
-    """A reliable KEEP_LAST profile of ``depth`` samples."""
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=durability, history=HistoryPolicy.KEEP_LAST)
-
-
-# A reliable writer keeps a sample until every reader acknowledged it, but a KEEP_LAST
-# history drops the oldest sample when full, acknowledged or not; acknowledgements come
-# with the writer's heartbeats (Fast DDS: every 3 s), so a history must hold a few
-# seconds of samples, or one a loaded reader missed cannot be re-sent (measured: with
-# depths of 10 and 100 a recorder lost poses of a 4456-step replay at 37 steps/s).
-# Volatile writers free acknowledged samples at once, so depth costs memory only while
-# a reader lags; transient-local ones keep `depth` samples for late joiners.
-# Per-step streams: inputs, status, estimates, pose, particles.
+# History depths (why they matter: fastslam_util.qos). Per-step streams: inputs, status,
+# estimates, pose, particles.
 STREAM_QOS = reliable_keep_last(1000)
 # Inputs as read: a reader's KEEP_LAST history drops its oldest sample when the node falls
 # behind by more, so it is deep (a flood of bad input must not push valid input out).
@@ -62,10 +45,6 @@ LATCHED_STREAM_QOS = reliable_keep_last(1000, DurabilityPolicy.TRANSIENT_LOCAL)
 # with the run, so its history is kept short.
 LATCHED_QOS = reliable_keep_last(100, DurabilityPolicy.TRANSIENT_LOCAL)
 
-SPIN_TIMEOUT_S = 0.1  # also how soon a stop signal is acted on
-ACK_TIMEOUT_S = 5.0  # at most this long [s] for subscribers to acknowledge, at exit
-LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
-                      # ~2 ms a call in caller inspection: too slow for a flood of bad input)
 MAX_PENDING_OBSERVATIONS = 1000
 # An observation set waiting for the odometry to reach it: stamp [s], its step, the
 # converted observations and the message's header stamp (which the outputs carry).
@@ -77,83 +56,72 @@ FILTER_PARAMETERS = (  # FastSlamConfig fields set from parameters of the same n
     'max_step_distance_m', 'max_step_rotation_rad')
 
 
-def _descriptor(description, read_only=True, float_range=None, integer_range=None):
-    descriptor = ParameterDescriptor(description=description, read_only=read_only)
-    if float_range:
-        descriptor.floating_point_range = [FloatingPointRange(
-            from_value=float(float_range[0]), to_value=float(float_range[1]))]
-    if integer_range:
-        descriptor.integer_range = [IntegerRange(
-            from_value=integer_range[0], to_value=integer_range[1])]
-    return descriptor
-
-
 def _parameter_table(defaults: FastSlamConfig):
     """(name, default, descriptor) for every parameter; documented again in config/."""
     return [
-        ('robot_id', '', _descriptor('Robot name used in messages; empty: the namespace')),
+        ('robot_id', '', descriptor('Robot name used in messages; empty: the namespace')),
         ('num_particles', defaults.num_particles,
-         _descriptor('Particle count N', integer_range=(1, 100000))),
+         descriptor('Particle count N', integer_range=(1, 100000))),
         ('motion_noise', [float(v) for v in np.ravel(defaults.motion_noise)],
-         _descriptor('R: row-major 2x2 covariance of (d [m], dth [rad]) noise per control')),
+         descriptor('R: row-major 2x2 covariance of (d [m], dth [rad]) noise per control')),
         ('observation_noise', [float(v) for v in np.ravel(defaults.observation_noise)],
-         _descriptor('Q: row-major 2x2 covariance [m^2] of an observation without its own')),
+         descriptor('Q: row-major 2x2 covariance [m^2] of an observation without its own')),
         ('new_landmark_weight', defaults.new_landmark_weight,
-         _descriptor('p0: importance weight for a first sighting', float_range=(1e-300, 1e300))),
-        ('resampling', defaults.resampling, _descriptor('every_step (the report) or ess')),
+         descriptor('p0: importance weight for a first sighting', float_range=(1e-300, 1e300))),
+        ('resampling', defaults.resampling, descriptor('every_step (the report) or ess')),
         ('ess_threshold', defaults.ess_threshold,
-         _descriptor('Resample when ESS < threshold * N (resampling=ess)', float_range=(0.0, 1.0))),
-        ('resampler', defaults.resampler, _descriptor('systematic or multinomial')),
-        ('log_weights', defaults.log_weights, _descriptor('Weights in log space')),
-        ('joseph_form', defaults.joseph_form, _descriptor('Joseph-form covariance update')),
+         descriptor('Resample when ESS < threshold * N (resampling=ess)', float_range=(0.0, 1.0))),
+        ('resampler', defaults.resampler, descriptor('systematic or multinomial')),
+        ('log_weights', defaults.log_weights, descriptor('Weights in log space')),
+        ('joseph_form', defaults.joseph_form, descriptor('Joseph-form covariance update')),
         ('max_landmarks', defaults.max_landmarks,
-         _descriptor('Map capacity; more landmarks are rejected', integer_range=(1, 1000000))),
+         descriptor('Map capacity; more landmarks are rejected', integer_range=(1, 1000000))),
         ('max_landmark_id', defaults.max_landmark_id,
-         _descriptor('Observed or fused landmark ids above this are rejected',
+         descriptor('Observed or fused landmark ids above this are rejected',
                      integer_range=(0, 2**63 - 1))),
         ('max_observation_range_m', defaults.max_observation_range_m,
-         _descriptor('Observations farther than this [m] are rejected', float_range=(0.0, 1e6))),
+         descriptor('Observations farther than this [m] are rejected', float_range=(0.0, 1e6))),
         ('max_step_distance_m', defaults.max_step_distance_m,
-         _descriptor('Largest |d| [m] of one control', float_range=(0.0, 1e6))),
+         descriptor('Largest |d| [m] of one control', float_range=(0.0, 1e6))),
         ('max_step_rotation_rad', defaults.max_step_rotation_rad,
-         _descriptor('Largest |dth| [rad] of one control', float_range=(0.0, 7.0))),
-        ('max_stamp_lead_s', 5.0, _descriptor(
+         descriptor('Largest |dth| [rad] of one control', float_range=(0.0, 7.0))),
+        ('max_stamp_lead_s', 5.0, descriptor(
             'Odometry and observations stamped more than this [s] ahead of the node clock are '
             'rejected (not checked while a simulated clock has not started)',
             float_range=(0.0, 1e9))),
-        ('seed', 0, _descriptor('Seed of the particle filter\'s random generator',
+        ('seed', 0, descriptor('Seed of the particle filter\'s random generator',
                                 integer_range=(0, 2**31 - 1))),
-        ('initial_pose_from_odometry', True, _descriptor(
+        ('initial_pose_from_odometry', True, descriptor(
             'Start the particles at the first odometry pose (odometry starts in the map frame)')),
-        ('initial_pose', [0.0, 0.0, 0.0], _descriptor(
+        ('initial_pose', [0.0, 0.0, 0.0], descriptor(
             'Known start pose [x m, y m, th rad] in the map frame, used when '
             'initial_pose_from_odometry is false')),
         ('fusion_enabled', True,
-         _descriptor('Send landmark estimates to the broker and apply fused ones')),
+         descriptor('Send landmark estimates to the broker and apply fused ones')),
         ('fusion_mode', defaults.external_estimate_mode,
-         _descriptor('How fused estimates enter the particles: replace (the report) or '
+         descriptor('How fused estimates enter the particles: replace (the report) or '
                      'information_update')),
-        ('wait_for_fusion', False, _descriptor(
+        ('wait_for_fusion', False, descriptor(
             'Synchronous runs: finish a step only after the broker answered it')),
-        ('fusion_wait_timeout_s', 2.0, _descriptor(
+        ('fusion_wait_timeout_s', 2.0, descriptor(
             'Wall time to wait for the broker before going on alone', float_range=(0.0, 3600.0))),
         ('estimates_topic', '/fleet/landmark_estimates',
-         _descriptor('Where landmark estimates go to the broker')),
-        ('fused_topic', '/fleet/fused_landmarks', _descriptor('Where fused estimates come from')),
-        ('map_frame', 'map', _descriptor('World frame of poses and landmarks')),
-        ('base_frame', '', _descriptor(
+         descriptor('Where landmark estimates go to the broker')),
+        ('fused_topic', '/fleet/fused_landmarks', descriptor('Where fused estimates come from')),
+        ('map_frame', 'map', descriptor('World frame of poses and landmarks')),
+        ('base_frame', '', descriptor(
             'Frame observations must be in; empty: <robot_id>/base_link')),
-        ('max_prediction_interval_s', 0.5, _descriptor(
+        ('max_prediction_interval_s', 0.5, descriptor(
             'Predict on odometry alone once it is this far [s] ahead of the last observation; '
             '0 never', float_range=(0.0, 3600.0))),
-        ('required_output_subscribers', 0, _descriptor(
+        ('required_output_subscribers', 0, descriptor(
             'Hold the first step until every output topic has this many matched subscribers '
             '(1 for a recorder that must see every step); 0: do not wait',
             integer_range=(0, 100))),
-        ('visualization_every_n_steps', 10, _descriptor(
+        ('visualization_every_n_steps', 10, descriptor(
             'Publish particles, path and markers every n-th step (they cost more to send than '
             'the filter step itself)', integer_range=(1, 1000000))),
-        ('path_max_poses', 10000, _descriptor(
+        ('path_max_poses', 10000, descriptor(
             'Poses the path keeps, the latest (each published path carries them all); '
             '0: the whole run', integer_range=(0, 10000000))),
     ]
@@ -164,8 +132,8 @@ class FastSlamNode(Node):
 
     def __init__(self):
         super().__init__('fastslam')
-        for name, default, descriptor in _parameter_table(FastSlamConfig()):
-            self.declare_parameter(name, default, descriptor)
+        declare_parameters(self, _parameter_table(FastSlamConfig()))
+
         def value(name):
             return self.get_parameter(name).value
 
@@ -204,7 +172,7 @@ class FastSlamNode(Node):
         self.fused_step = None  # step of the last fused map accepted
         self.applied_fused_counts = {}  # landmark id -> fused observation count applied
         self.rejections = collections.Counter()
-        self.rejection_logged_at = -np.inf
+        self.rejection_log = Throttle()
         self.steps_processed = 0
         self.last_step = None  # of the last step run
         self.last_result = None
@@ -240,9 +208,7 @@ class FastSlamNode(Node):
     # ----------------------------------------------------------------- inputs
     def reject(self, reason, detail):
         self.rejections[reason] += 1
-        now = time.monotonic()
-        if now - self.rejection_logged_at >= LOG_THROTTLE_S:
-            self.rejection_logged_at = now
+        if self.rejection_log.ready():
             self.get_logger().warning(f'rejected input ({reason}): {detail} '
                                       f'({self.rejections.total()} rejected so far)')
 
@@ -491,36 +457,10 @@ class FastSlamNode(Node):
 
 
 def main(args=None):
-    argv = sys.argv if args is None else args
-    argparse.ArgumentParser(
-        prog='fastslam_node', description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog='Parameters: see config/fastslam_robot.yaml of this package.',
-    ).parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
-    # SIGINT and SIGTERM are handled here, not by rclpy, whose handler shuts the context
-    # down at once: what a lagging subscriber (a recorder) has not acknowledged yet would
-    # die with the process. So the node stops spinning, then waits for the acknowledgements.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop_requests = []
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda received, _frame: stop_requests.append(received))
-    node = FastSlamNode()
-    # The EventsExecutor costs far less per callback than the default executor (a
-    # synchronous paper_two_robots run: 111 -> 130 steps/s); only spin_once with a
-    # timeout is used, as its spin_until_future_complete can hang in this rclpy.
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        while not stop_requests:
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-        deadline = time.monotonic() + ACK_TIMEOUT_S
-        for publisher in node.publishers:
-            publisher.wait_for_all_acked(Duration(seconds=max(deadline - time.monotonic(), 0.0)))
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(FastSlamNode, args, prog='fastslam_node', description=__doc__,
+                    epilog='Parameters: see config/fastslam_robot.yaml of this package.',
+                    expected_errors=(ConfigError,))
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -8,80 +8,51 @@ Topics (QoS in README):
        current fused map, so a robot that joins late or restarts gets it at once),
        ~/status (fastslam_msgs/BrokerStatus)
 """
-import argparse
-import math
-import signal
 import sys
 import time
 
-import rclpy
 from fastslam_msgs.msg import BrokerStatus, LandmarkEstimateArray
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from fastslam_util.errors import ConfigError
+from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
+from fastslam_util.parameters import declare_parameters, descriptor
+from fastslam_util.qos import reliable_keep_last
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
+from rclpy.qos import DurabilityPolicy
 from std_msgs.msg import Header
 
 from . import conversions
 from .core import FUSION_STRATEGIES, BrokerConfig, LandmarkBroker
 
-
-def reliable_keep_last(depth, durability=DurabilityPolicy.VOLATILE):
-    """A reliable KEEP_LAST profile of ``depth`` samples."""
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=durability, history=HistoryPolicy.KEEP_LAST)
-
-
-# A KEEP_LAST history drops its oldest sample when full, acknowledged or not, and
-# acknowledgements come with the writer's heartbeats (Fast DDS: every 3 s): each history
-# holds a few seconds of steps, so a sample a loaded reader (a recorder) missed can still
-# be re-sent. See fastslam_robot's robot_node for the measurements.
+# History depths (why they matter: fastslam_util.qos): a few seconds of steps.
 STREAM_QOS = reliable_keep_last(1000)
 # The robots' reports as read: deep, so that a flood of bad reports cannot push valid ones
 # out of the reader's history while the node is behind.
 INPUT_QOS = reliable_keep_last(10000)
 # The fused map, sent every step, latched for late joiners (a restarted robot).
 LATCHED_STREAM_QOS = reliable_keep_last(1000, DurabilityPolicy.TRANSIENT_LOCAL)
-SPIN_TIMEOUT_S = 0.1  # also how soon a stop signal is acted on
-ACK_TIMEOUT_S = 5.0  # at most this long [s] for subscribers to acknowledge, at exit
-LOG_THROTTLE_S = 5.0  # at most one rejection line per period (rclpy's own throttle costs
-                      # ~2 ms a call in caller inspection: too slow for a flood of bad input)
-
-
-def _descriptor(description, float_range=None, integer_range=None):
-    descriptor = ParameterDescriptor(description=description, read_only=True)
-    if float_range:
-        descriptor.floating_point_range = [FloatingPointRange(
-            from_value=float(float_range[0]), to_value=float(float_range[1]))]
-    if integer_range:
-        descriptor.integer_range = [IntegerRange(
-            from_value=integer_range[0], to_value=integer_range[1])]
-    return descriptor
 
 
 PARAMETERS = [
     ('strategy', 'covariance_intersection',
-     _descriptor(f'Fusion strategy: {", ".join(FUSION_STRATEGIES)}')),
-    ('staleness_timeout_s', 5.0, _descriptor(
+     descriptor(f'Fusion strategy: {", ".join(FUSION_STRATEGIES)}')),
+    ('staleness_timeout_s', 5.0, descriptor(
         'Estimates stamped older than this [s] are rejected; robots silent this long are '
         'stale and left out of fusion', float_range=(0.0, 1e6))),
-    ('allowed_robots', '', _descriptor(
+    ('allowed_robots', '', descriptor(
         'Comma-separated robot ids accepted (and, in synchronous mode, waited for); '
         'empty: any robot')),
-    ('synchronous', False, _descriptor(
+    ('synchronous', False, descriptor(
         'Fuse a step once every expected robot has reported it (deterministic runs)')),
-    ('sync_wait_timeout_s', 1.0, _descriptor(
+    ('sync_wait_timeout_s', 1.0, descriptor(
         'Synchronous mode: wall time to wait for missing robots before fusing without them',
         float_range=(0.0, 3600.0))),
-    ('publish_period_s', 0.1, _descriptor(
+    ('publish_period_s', 0.1, descriptor(
         'Free-running mode: period [s] of fusing and publishing', float_range=(0.001, 3600.0))),
-    ('estimates_topic', '/fleet/landmark_estimates', _descriptor('Robots\' reports')),
-    ('fused_topic', '/fleet/fused_landmarks', _descriptor('Fused map out')),
-    ('map_frame', 'map', _descriptor('World frame of the estimates')),
-    ('required_output_subscribers', 0, _descriptor(
+    ('estimates_topic', '/fleet/landmark_estimates', descriptor('Robots\' reports')),
+    ('fused_topic', '/fleet/fused_landmarks', descriptor('Fused map out')),
+    ('map_frame', 'map', descriptor('World frame of the estimates')),
+    ('required_output_subscribers', 0, descriptor(
         'Subscribe to the robots only once the fused map and status topics have this many '
         'matched subscribers (1: a recorder that must see every fusion); 0: at once',
         integer_range=(0, 100))),
@@ -93,8 +64,7 @@ class LandmarkBrokerNode(Node):
 
     def __init__(self):
         super().__init__('landmark_broker')
-        for name, default, descriptor in PARAMETERS:
-            self.declare_parameter(name, default, descriptor)
+        declare_parameters(self, PARAMETERS)
 
         def value(name):
             return self.get_parameter(name).value
@@ -115,7 +85,7 @@ class LandmarkBrokerNode(Node):
         self.absent_robots = set()    # missed a synchronous step; not waited for until heard
         self.changed = False          # free-running: reports since the last publication
         self.estimates_received = 0
-        self.rejection_logged_at = -math.inf
+        self.rejection_log = Throttle()
         self.fusions = 0
         self.fused_count = 0
 
@@ -168,9 +138,7 @@ class LandmarkBrokerNode(Node):
         stamp = conversions.stamp_to_seconds(msg.header.stamp)
         result = self.broker.receive(msg.source, msg.step, stamp, self.now_s(stamp),
                                      *conversions.estimate_arrays(msg))
-        now = time.monotonic()
-        if result.rejected_reasons and now - self.rejection_logged_at >= LOG_THROTTLE_S:
-            self.rejection_logged_at = now
+        if result.rejected_reasons and self.rejection_log.ready():
             self.get_logger().warning(
                 f'rejected from {msg.source!r} step {msg.step}: '
                 f'{", ".join(sorted(set(result.rejected_reasons)))} '
@@ -249,36 +217,10 @@ class LandmarkBrokerNode(Node):
 
 
 def main(args=None):
-    argv = sys.argv if args is None else args
-    argparse.ArgumentParser(
-        prog='landmark_broker', description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog='Parameters: see config/landmark_broker.yaml of this package.',
-    ).parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
-    # SIGINT and SIGTERM are handled here, not by rclpy, whose handler shuts the context
-    # down at once: what a lagging subscriber (a recorder) has not acknowledged yet would
-    # die with the process. So the node stops spinning, then waits for the acknowledgements.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop_requests = []
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda received, _frame: stop_requests.append(received))
-    node = LandmarkBrokerNode()
-    # The EventsExecutor costs far less per callback than the default executor (a
-    # synchronous paper_two_robots run: 111 -> 130 steps/s); only spin_once with a
-    # timeout is used, as its spin_until_future_complete can hang in this rclpy.
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        while not stop_requests:
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-        deadline = time.monotonic() + ACK_TIMEOUT_S
-        for publisher in node.publishers:
-            publisher.wait_for_all_acked(Duration(seconds=max(deadline - time.monotonic(), 0.0)))
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(LandmarkBrokerNode, args, prog='landmark_broker', description=__doc__,
+                    epilog='Parameters: see config/landmark_broker.yaml of this package.',
+                    expected_errors=(ConfigError,))
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -1,0 +1,28 @@
+"""Parameter descriptors: every parameter is declared once, with a description and range."""
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+
+def descriptor(description, read_only=True, float_range=None, integer_range=None):
+    """A parameter descriptor, read-only unless told otherwise, with an optional range.
+
+    Parameters
+    ----------
+    description : str
+    read_only : bool
+    float_range, integer_range : (low, high), optional
+        Inclusive bounds of a float or an integer parameter.
+    """
+    result = ParameterDescriptor(description=description, read_only=read_only)
+    if float_range:
+        result.floating_point_range = [FloatingPointRange(
+            from_value=float(float_range[0]), to_value=float(float_range[1]))]
+    if integer_range:
+        result.integer_range = [IntegerRange(from_value=int(integer_range[0]),
+                                             to_value=int(integer_range[1]))]
+    return result
+
+
+def declare_parameters(node, table):
+    """Declare every ``(name, default, descriptor)`` of ``table`` on ``node``."""
+    for name, default, parameter_descriptor in table:
+        node.declare_parameter(name, default, parameter_descriptor)

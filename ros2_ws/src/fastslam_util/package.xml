@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>fastslam_util</name>
+  <version>0.1.0</version>
+  <description>Plumbing shared by the node packages of the multi-robot FastSLAM system (as nav2_util serves Nav2): node main() with the signal-and-acknowledge shutdown, QoS helpers, parameter descriptors, stamp and orientation conversions, error base classes.</description>
+  <maintainer email="maintainers@fastslam.example.org">FastSLAM maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
