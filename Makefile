@@ -2,7 +2,8 @@
 # on a fresh machine `make demo` or `make test` is the only command needed.
 SHELL := /bin/bash
 ENV := source ./setup_env.bash &&
-BIN := ros2_ws/install/fastslam_sim/lib/fastslam_sim
+BRINGUP := ros2_ws/install/fastslam_bringup/lib/fastslam_bringup
+MRCLAM := ros2_ws/install/fastslam_mrclam/lib/fastslam_mrclam
 ARGS ?=
 
 .PHONY: setup demo run experiment mrclam test bench clean
@@ -12,20 +13,20 @@ setup:
 
 # The report's two-robot experiment, recorded into bags/demo, evaluated.
 demo: setup
-	@$(ENV) $(BIN)/run_scenario --scenario paper_two_robots --out bags/demo --overwrite $(ARGS)
+	@$(ENV) $(BRINGUP)/run_scenario --scenario paper_two_robots --out bags/demo --overwrite $(ARGS)
 
 # Any run: make run ARGS="--scenario four_robots --fusion mean --out bags/four"
 run: setup
-	@$(ENV) $(BIN)/run_scenario $(ARGS)
+	@$(ENV) $(BRINGUP)/run_scenario $(ARGS)
 
 # The sweep of particle counts, fusion strategies and seeds: make experiment ARGS="--seeds 1,2"
 experiment: setup
-	@$(ENV) $(BIN)/run_experiment --out bags/experiment $(ARGS)
+	@$(ENV) $(BRINGUP)/run_experiment --out bags/experiment $(ARGS)
 
 # Import an MRCLAM dataset folder: make mrclam DATA=path/MRCLAM_Dataset7 OUT=bags/mrclam7
 mrclam: setup
 	@test -n "$(DATA)" -a -n "$(OUT)" || { echo 'usage: make mrclam DATA=<dataset folder> OUT=<bag folder>'; exit 2; }
-	@$(ENV) $(BIN)/import_mrclam $(DATA) $(OUT) $(ARGS)
+	@$(ENV) $(MRCLAM)/import_mrclam $(DATA) $(OUT) $(ARGS)
 
 test: setup
 	@$(ENV) python -m pytest $(ARGS)

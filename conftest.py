@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent
+# Real data the MRCLAM tests use when it is there (the repository holds none of it).
+MRCLAM_DATASET7 = REPO.parent / 'shared' / 'datasets' / 'mrclam' / 'MRCLAM_Dataset7'
 
 # Fast DDS maps domains 0..232 to ports.
 DOMAIN_RANGE_VARIABLE = 'FASTSLAM_TEST_DOMAINS'
@@ -94,11 +96,11 @@ def module_ros_env():
 
 @pytest.fixture
 def nodes(ros_env, tmp_path):
-    """A :class:`fastslam_sim.launcher.Launcher` on the test's own domain; logs in tmp_path.
+    """A :class:`fastslam_bringup.launcher.Launcher` on the test's own domain; logs in tmp_path.
 
     ``nodes.start(name, argv)`` starts a process in its own group; all are stopped at teardown.
     """
-    from fastslam_sim.launcher import Launcher  # here: core tests run without the workspace
+    from fastslam_bringup.launcher import Launcher  # here: core tests run without the workspace
     launcher = Launcher(tmp_path / 'logs', ros_env)
     yield launcher
     launcher.stop_all()

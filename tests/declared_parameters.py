@@ -14,7 +14,7 @@ def declared_parameters(package):
         from landmark_broker.broker_node import PARAMETERS
         return PARAMETERS
     if package == 'fastslam_sim':  # the world simulator, on the input feeder
-        from fastslam_sim.input_feeder import FEEDER_PARAMETERS
+        from fastslam_util.input_feeder import FEEDER_PARAMETERS
         from fastslam_sim.simulator_node import SIMULATOR_PARAMETERS
         return FEEDER_PARAMETERS + SIMULATOR_PARAMETERS
     raise ValueError(f'no parameter table for package {package!r}')

@@ -51,8 +51,8 @@ import rclpy.executors
 from builtin_interfaces.msg import Time
 from fastslam_msgs.msg import (LandmarkEstimate, LandmarkEstimateArray, LandmarkObservation,
                                LandmarkObservationArray, RobotStatus)
-from fastslam_sim.bag_io import read_messages
-from fastslam_sim.input_feeder import FEEDER_PARAMETERS
+from fastslam_bag.bag_io import read_messages
+from fastslam_util.input_feeder import FEEDER_PARAMETERS
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy

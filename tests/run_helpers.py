@@ -3,8 +3,8 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from fastslam_sim.bag_io import read_messages
-from fastslam_sim.launcher import executable
+from fastslam_bag.bag_io import read_messages
+from fastslam_bringup.launcher import executable
 
 
 LOOPBACK_UDP_ONLY_PROFILE = Path(__file__).with_name('fastdds_loopback_udp_only.xml')
@@ -25,7 +25,7 @@ def loopback_udp_only(ros_env):
 
 def run_scenario(ros_env, out, *arguments, timeout_s=600):
     """``run_scenario ... --out out`` on the test's domain; returns the run folder."""
-    result = subprocess.run([executable('fastslam_sim', 'run_scenario'), *arguments,
+    result = subprocess.run([executable('fastslam_bringup', 'run_scenario'), *arguments,
                              '--out', str(out)], env=ros_env, capture_output=True, text=True,
                             timeout=timeout_s)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]

@@ -5,7 +5,7 @@ separate processes over DDS (run_scenario), on a domain of its own, and reads th
 """
 import numpy as np
 import pytest
-from fastslam_sim.evaluation import read_run, summarize
+from fastslam_bringup.evaluation import read_run, summarize
 from run_helpers import map_rows, messages, pose_rows, run_scenario
 
 STRATEGIES = ('mean', 'inverse_covariance', 'covariance_intersection')

@@ -25,9 +25,9 @@ def started_nodes(tree):
             yield keywords['package'].value, keywords['executable'].value
 
 
-def test_every_package_ships_a_launch_file():
+def test_every_node_package_and_the_bringup_ship_a_launch_file():
     assert {path.parts[-3] for path in LAUNCH_FILES} == {
-        'fastslam_sim', 'fastslam_robot', 'landmark_broker'}
+        'fastslam_sim', 'fastslam_robot', 'landmark_broker', 'fastslam_bringup'}
 
 
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
@@ -85,8 +85,8 @@ RUN_SCENARIO_ONLY = {'fastslam_robot': {'required_output_subscribers', 'fusion_w
 
 @pytest.mark.parametrize('mode', ['synchronous', 'free_running'])
 def test_whole_run_launch_file_gives_the_nodes_what_run_scenario_does(monkeypatch, mode):
-    from fastslam_sim.run_scenario import RunPlan, parse_args
-    path = REPO / 'ros2_ws' / 'src' / 'fastslam_sim' / 'launch' / 'multi_robot_fastslam.launch.py'
+    from fastslam_bringup.run_scenario import RunPlan, parse_args
+    path = REPO / 'ros2_ws' / 'src' / 'fastslam_bringup' / 'launch' / 'multi_robot_fastslam.launch.py'
     launch = launch_module(path, monkeypatch)
     context = {'scenario': 'four_robots', 'strategy': 'mean', 'num_particles': '70',
                'mode': mode, 'seed': '7', 'fusion_mode': 'replace'}

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from fastslam_sim.bag_io import read_raw_messages
-from fastslam_sim import run_scenario as runner
-from fastslam_sim.launcher import Launcher, executable
+from fastslam_bag.bag_io import read_raw_messages
+from fastslam_bringup import run_scenario as runner
+from fastslam_bringup.launcher import Launcher, executable
 from run_helpers import map_rows, pose_rows, run_scenario
 
 REPO = Path(__file__).resolve().parent.parent
@@ -144,7 +144,7 @@ class Background:
     def __init__(self, env, out, *arguments):
         self.out = out
         self.process = subprocess.Popen(
-            [executable('fastslam_sim', 'run_scenario'), *arguments, '--out', str(out)],
+            [executable('fastslam_bringup', 'run_scenario'), *arguments, '--out', str(out)],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
     def folder(self, timeout_s=600):
@@ -271,7 +271,7 @@ def test_robots_started_on_their_hosts_find_the_world_through_a_discovery_server
     try:
         with ProcessWatch(network) as processes:
             world = subprocess.Popen(
-                [*network.prefix('world'), executable('fastslam_sim', 'run_scenario'), *SCENARIO,
+                [*network.prefix('world'), executable('fastslam_bringup', 'run_scenario'), *SCENARIO,
                  *[f'--external={robot}' for robot in ROBOTS], '--out', str(tmp_path / 'run')],
                 env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             printed, robot = [], None

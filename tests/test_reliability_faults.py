@@ -33,7 +33,7 @@ from pathlib import Path
 import pytest
 import yaml
 from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path
-from fastslam_sim.launcher import Launcher, executable
+from fastslam_bringup.launcher import Launcher, executable
 from landmark_broker.broker_node import PARAMETERS as BROKER_PARAMETERS
 from run_helpers import loopback_udp_only, messages
 
@@ -75,7 +75,7 @@ def run_with_faults(root, env, node, kill_at, restart_at):
     faults, printed, command = {}, [], None
     actions = {f'step {kill_at}/': 'kill', f'step {restart_at}/': 'start'}
     runner = subprocess.Popen(
-        [executable('fastslam_sim', 'run_scenario'), '--scenario', 'eight_robots',
+        [executable('fastslam_bringup', 'run_scenario'), '--scenario', 'eight_robots',
          '--sync-timeout-s', str(SYNC_TIMEOUT_S), '--rate-hz', str(RATE_HZ),
          '--startup-timeout-s', '120',
          '--external', node, '--out', str(root / 'run'), '--no-evaluate'],

@@ -6,7 +6,7 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
-from fastslam_sim.launcher import executable
+from fastslam_bringup.launcher import executable
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 from run_helpers import map_rows, messages, pose_rows, run_scenario
@@ -118,8 +118,8 @@ def test_damaged_bag_is_a_clear_error_for_replay_and_evaluation(recorded, tmp_pa
         mcap_file.write_bytes(b'not a bag at all' * 100)
     else:
         mcap_file.unlink()
-    for argv in ([executable('fastslam_sim', 'evaluate_run'), str(broken)],
-                 [executable('fastslam_sim', 'run_scenario'), '--replay', str(broken),
+    for argv in ([executable('fastslam_bringup', 'evaluate_run'), str(broken)],
+                 [executable('fastslam_bringup', 'run_scenario'), '--replay', str(broken),
                   '--out', str(tmp_path / 'out'), '--overwrite']):
         result = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=120)
         assert result.returncode != 0, argv

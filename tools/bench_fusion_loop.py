@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from fastslam_sim.bag_io import read_messages
-from fastslam_sim.launcher import executable
+from fastslam_bag.bag_io import read_messages
+from fastslam_bringup.launcher import executable
 
 
 def main():
@@ -47,7 +47,7 @@ def main():
     with tempfile.TemporaryDirectory() as work:
         for scenario in args.scenarios.split(','):
             out = Path(args.keep or work, scenario)
-            subprocess.run([executable('fastslam_sim', 'run_scenario'), '--scenario', scenario,
+            subprocess.run([executable('fastslam_bringup', 'run_scenario'), '--scenario', scenario,
                             '--particles', str(args.particles), '--fusion', args.fusion,
                             '--out', str(out), '--overwrite', '--no-evaluate'], env=env,
                            check=True, stdout=subprocess.DEVNULL)

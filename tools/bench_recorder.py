@@ -1,7 +1,7 @@
-"""Benchmark of the run recorder (fastslam_sim.recorder_node): messages per second it records.
+"""Benchmark of the run recorder (fastslam_bag.recorder_node): messages per second it records.
 
     source setup_env.bash
-    PYTHONPATH=ros2_ws/src/fastslam_sim:$PYTHONPATH python tools/bench_recorder.py \
+    PYTHONPATH=ros2_ws/src/fastslam_bag:$PYTHONPATH python tools/bench_recorder.py \
         [--messages 20000] [--topics 10] [--rate-hz 0]
 
 Starts the recorder on its own ROS domain (localhost discovery) and publishes messages
@@ -33,7 +33,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
-from fastslam_sim.bag_io import read_messages
+from fastslam_bag.bag_io import read_messages
 
 # payload name: (type name, message)
 PAYLOADS = {
@@ -59,7 +59,7 @@ def bench(payload, msgtype, message, args, workdir, env):
     params.write_text(f'bag_recorder:\n  ros__parameters:\n    output: {bag}\n'
                       f'    topics: [{entries}]\n')
     recorder = subprocess.Popen(
-        [sys.executable, '-m', 'fastslam_sim.recorder_node', '--ros-args',
+        [sys.executable, '-m', 'fastslam_bag.recorder_node', '--ros-args',
          '--params-file', str(params)], env=env, stdout=subprocess.DEVNULL,
         stderr=subprocess.STDOUT, start_new_session=True)
     node = rclpy.create_node('bench_publisher')

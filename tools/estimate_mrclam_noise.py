@@ -2,7 +2,7 @@
 
     python tools/estimate_mrclam_noise.py [DATASET_DIR] [--write] [--filter-check]
 
-Prints the figures behind ros2_ws/src/fastslam_sim/config/mrclam.yaml and, with --write,
+Prints the figures behind ros2_ws/src/fastslam_mrclam/config/mrclam.yaml and, with --write,
 rewrites that file with them (its comments say how each value was chosen). DATASET_DIR
 defaults to ../shared/datasets/mrclam/MRCLAM_Dataset7 beside the repository.
 
@@ -48,14 +48,14 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO / 'ros2_ws' / 'src' / package)
-                for package in ('fastslam_sim', 'fastslam_robot')]
+                for package in ('fastslam_util', 'fastslam_mrclam', 'fastslam_robot')]
 
 from fastslam_robot.core import FastSlam, FastSlamConfig, Observations  # noqa: E402
 from fastslam_robot.core.odometry import OdometryTrack  # noqa: E402
-from fastslam_sim import mrclam  # noqa: E402
+from fastslam_mrclam import mrclam  # noqa: E402
 
 DEFAULT_DATASET = REPO.parent / 'shared' / 'datasets' / 'mrclam' / 'MRCLAM_Dataset7'
-CONFIG_PATH = REPO / 'ros2_ws' / 'src' / 'fastslam_sim' / 'config' / 'mrclam.yaml'
+CONFIG_PATH = REPO / 'ros2_ws' / 'src' / 'fastslam_mrclam' / 'config' / 'mrclam.yaml'
 # Input bounds of the robot nodes on this data: written into CONFIG_PATH, used offline.
 NODE_BOUNDS = dict(max_observation_range_m=12.0, max_step_distance_m=0.5,
                    max_step_rotation_rad=1.0)
@@ -324,7 +324,7 @@ import:
   # are 4500 steps to replay. import_mrclam --step-period-s overrides it.
   step_period_s: 0.2
   max_range_m: null               # drop landmark measurements beyond this [m]; null keeps all
-  # Odometry corrections (fastslam_sim/mrclam.py): the rows are commands, which the robots follow
+  # Odometry corrections (fastslam_mrclam/mrclam.py): the rows are commands, which the robots follow
   # late and, in turns, slower than commanded. odometry_lag_s: the lag (0-0.4 s, 0.02 s steps)
   # that minimises the mean square error of the commanded heading change against the true one
   # over 1 s windows ({min(f['lag_mse']):.2e} rad^2; {f['lag_mse'][0]:.2e} without). turn_speed_scale: true over

@@ -3,7 +3,7 @@
 <package format="3">
   <name>fastslam_sim</name>
   <version>0.1.0</version>
-  <description>World simulator of the multi-robot FastSLAM system (landmarks, robots, noisy odometry and observations) and its run tooling: scenario runner, MCAP recorder, replay and evaluation.</description>
+  <description>World simulator of the multi-robot FastSLAM system: a ROS-free core (scenarios, motion and observation models of its own, the world) and the node that steps it and publishes each robot's odometry, landmark observations and ground truth; the shipped scenarios.</description>
   <maintainer email="maintainers@fastslam.example.org">FastSLAM maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,10 +13,10 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>fastslam_msgs</exec_depend>
+  <exec_depend>fastslam_util</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <!-- rosbags, mcap and mcap-ros2-support (bags) come from PyPI: requirements/project.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -19,19 +19,11 @@ setup(
     zip_safe=True,
     maintainer='FastSLAM maintainers',
     maintainer_email='maintainers@fastslam.example.org',
-    description='World simulator and run tooling of the multi-robot FastSLAM system.',
+    description='World simulator of the multi-robot FastSLAM system.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'world_simulator = fastslam_sim.simulator_node:main',
-            'bag_player = fastslam_sim.player_node:main',
-            'bag_recorder = fastslam_sim.recorder_node:main',
-            'recover_bag = fastslam_sim.recover_bag:main',
-            'run_scenario = fastslam_sim.run_scenario:main',
-            'run_experiment = fastslam_sim.run_experiment:main',
-            'evaluate_run = fastslam_sim.evaluate_run:main',
-            'experiment_report = fastslam_sim.experiment_report:main',
-            'import_mrclam = fastslam_sim.import_mrclam:main',
         ],
     },
 )

@@ -1,26 +1,13 @@
 """The one module of the simulator that knows both ROS messages and the core's numpy types."""
-import math
-
 import numpy as np
-from builtin_interfaces.msg import Time
 from fastslam_msgs.msg import (LandmarkEstimate, LandmarkEstimateArray, LandmarkObservation,
                                LandmarkObservationArray)
-from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
+from fastslam_util.conversions import pose_message
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Header
 
 ZERO_COVARIANCE = np.zeros(4)
-
-
-def seconds_to_stamp(seconds: float) -> Time:
-    nanoseconds = round(seconds * 1e9)
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
-
-
-def pose_message(pose) -> Pose:
-    """A planar pose ``(x [m], y [m], th [rad])`` as ``geometry_msgs/Pose``."""
-    return Pose(position=Point(x=float(pose[0]), y=float(pose[1])),
-                orientation=Quaternion(z=math.sin(0.5 * pose[2]), w=math.cos(0.5 * pose[2])))
 
 
 def odometry_message(pose, control, step_period_s, header: Header, child_frame: str) -> Odometry:

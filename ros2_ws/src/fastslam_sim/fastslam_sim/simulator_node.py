@@ -18,11 +18,14 @@ import sys
 import numpy as np
 from rosgraph_msgs.msg import Clock
 
+from fastslam_util.conversions import seconds_to_stamp
+from fastslam_util.input_feeder import InputFeeder, run_feeder
+from fastslam_util.parameters import descriptor
+
 from . import conversions
 from .core.models import motion_step
 from .core.scenario import ScenarioError, load_scenario, shipped_scenario_path
 from .core.world import World
-from .input_feeder import InputFeeder, descriptor, run_feeder
 
 SIMULATOR_PARAMETERS = [
     ('scenario', 'paper_two_robots', descriptor('Shipped scenario name or path to a YAML file')),
@@ -54,7 +57,7 @@ class WorldSimulatorNode(InputFeeder):
     def publish_start(self):
         """The true map and every robot's start: first odometry sample and truth."""
         t = self.start_time_s
-        self.clock_pub.publish(Clock(clock=conversions.seconds_to_stamp(t)))
+        self.clock_pub.publish(Clock(clock=seconds_to_stamp(t)))
         self.map_pub.publish(conversions.landmark_map_message(
             self.scenario.landmark_ids, self.scenario.landmark_positions,
             self.header(t, self.map_frame)))
@@ -69,7 +72,7 @@ class WorldSimulatorNode(InputFeeder):
         k = self.world.step_index
         steps = self.world.step()
         t = self.start_time_s + (k + 1) * self.step_period_s
-        self.clock_pub.publish(Clock(clock=conversions.seconds_to_stamp(t)))
+        self.clock_pub.publish(Clock(clock=seconds_to_stamp(t)))
         for name, robot_step in steps.items():
             odom, observations, truth = self.pubs[name]
             # Odometry integrates the commanded control with the motion model, noise-free.
@@ -87,7 +90,7 @@ class WorldSimulatorNode(InputFeeder):
 
 
 def main(args=None):
-    return run_feeder(WorldSimulatorNode, sys.argv if args is None else args, __doc__,
+    return run_feeder(WorldSimulatorNode, args, 'world_simulator', __doc__,
                       (ScenarioError, ValueError))
 
 

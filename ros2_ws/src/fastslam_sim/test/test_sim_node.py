@@ -5,8 +5,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from fastslam_sim.launcher import executable
+from ament_index_python.packages import get_package_prefix
 
+SIMULATOR = str(Path(get_package_prefix('fastslam_sim'), 'lib', 'fastslam_sim', 'world_simulator'))
 PROBE = str(Path(__file__).resolve().parents[4] / 'tests' / 'topic_probe.py')
 STEPS = 500
 ROBOT_TOPICS = {
@@ -27,7 +28,7 @@ def test_free_running_simulator_publishes_documented_topics(nodes, ros_env):
     probe = subprocess.Popen([sys.executable, PROBE, '--seconds', '60', *until, *specs],
                              env=ros_env, stdout=subprocess.PIPE, text=True)
     simulator = nodes.start('simulator', [
-        executable('fastslam_sim', 'world_simulator'), '--ros-args',
+        SIMULATOR, '--ros-args',
         '-p', 'scenario:=paper_two_robots', '-p', 'mode:=free_running', '-p', 'rate_hz:=250.0',
         '-p', 'required_observers:=1', '-p', 'sync_timeout_s:=0.5'])
     report = json.loads(probe.communicate(timeout=90)[0])
@@ -46,7 +47,7 @@ def test_free_running_simulator_publishes_documented_topics(nodes, ros_env):
 def test_bad_scenario_file_names_file_and_key(ros_env, tmp_path):
     scenario = tmp_path / 'broken.yaml'
     scenario.write_text('name: broken\nsteps: -3\n')
-    result = subprocess.run([executable('fastslam_sim', 'world_simulator'), '--ros-args',
+    result = subprocess.run([SIMULATOR, '--ros-args',
                              '-p', f'scenario:={scenario}'], env=ros_env, capture_output=True,
                             text=True, timeout=60)
     assert result.returncode == 2

@@ -119,7 +119,10 @@ def test_core_imports_without_ros():
         'assert "rclpy" not in sys.modules\n'
         'print(path)\n'
     )
-    env = dict(os.environ, PYTHONPATH=str(PACKAGE_ROOT))
+    # The source trees of this package and of the plumbing it uses, ahead of the installed ones.
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [
+        str(PACKAGE_ROOT), str(PACKAGE_ROOT.parent / 'fastslam_util'),
+        os.environ.get('PYTHONPATH')])))
     result = subprocess.run([sys.executable, '-c', blocker], env=env, capture_output=True,
                             text=True, timeout=60, check=False)
     assert result.returncode == 0, result.stderr

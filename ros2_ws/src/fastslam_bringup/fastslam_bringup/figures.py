@@ -1,0 +1,296 @@
+"""PNG figures of a run and of a sweep (matplotlib, Agg; about 1000 x 700 pixels).
+
+Figures are built on :class:`matplotlib.figure.Figure` objects, never through pyplot, so
+nothing depends on a display or on global figure state. Errors that are NaN (a landmark
+not yet in a map) are left out of the lines: a curve starts where the estimate does.
+"""
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Ellipse
+
+FIGURE_SIZE_IN = (10.0, 7.0)
+DPI = 100
+PANELS_PER_PAGE = 12  # landmark panels per figure (a 3 x 4 grid)
+ELLIPSE_SIGMAS = 2.0  # half-axes of a covariance ellipse, in standard deviations
+
+
+@dataclass(frozen=True)
+class ErrorCurve:
+    """One line of an error plot: ``mean`` over ``steps``, optionally a +-``std`` band.
+
+    Attributes
+    ----------
+    label : str
+    steps : numpy.ndarray, shape (K,)
+    mean : numpy.ndarray, shape (K,)
+        NaN where there is no value.
+    std : numpy.ndarray, shape (K,), optional
+        Half-width of the shaded band; NaN where there is none.
+    colour : str, optional
+        Matplotlib colour; default: the colour cycle in curve order.
+    linestyle : str, optional
+    """
+
+    label: str
+    steps: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray = None
+    colour: str = None
+    linestyle: str = '-'
+
+
+def robot_colours(names):
+    """A colour per robot name, stable for a given set of names."""
+    palette = [f'C{index % 10}' for index in range(len(names))]
+    return dict(zip(sorted(names), palette))
+
+
+def _save(figure, path):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=DPI)
+    return path
+
+
+def _covariance_ellipse(mean, covariance, colour):
+    """The ``ELLIPSE_SIGMAS`` ellipse of a 2x2 covariance [m^2] around ``mean`` [m]."""
+    eigenvalues, eigenvectors = np.linalg.eigh(covariance)
+    width, height = 2.0 * ELLIPSE_SIGMAS * np.sqrt(np.clip(eigenvalues[::-1], 0.0, None))
+    angle_deg = np.degrees(np.arctan2(eigenvectors[1, 1], eigenvectors[0, 1]))
+    return Ellipse(mean, width, height, angle=angle_deg, fill=False, edgecolor=colour,
+                   linewidth=0.8, alpha=0.8)
+
+
+def plot_map(series, path, title='True and estimated map'):
+    """True landmarks, each robot's final landmark estimates with covariance ellipses, and
+    the true (solid) and estimated (dashed) paths: the report's figures 1 and 3.
+
+    Parameters
+    ----------
+    series : fastslam_bringup.evaluation.RunSeries
+    path : str or pathlib.Path
+        PNG to write.
+    title : str, optional
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    figure = Figure(figsize=FIGURE_SIZE_IN, layout='constrained')
+    axes = figure.add_subplot()
+    colours = robot_colours(series.robots)
+    axes.scatter(*series.landmark_positions.T, marker='x', s=50, color='black', zorder=3)
+    for landmark_id, (x, y) in zip(series.landmark_ids.tolist(), series.landmark_positions):
+        axes.annotate(str(landmark_id), (x, y), xytext=(4, 4), textcoords='offset points',
+                      fontsize=7, color='dimgray')
+    for name, robot in series.robots.items():
+        colour = colours[name]
+        axes.plot(*robot.true_path[:, :2].T, color=colour, linewidth=1.2)
+        axes.plot(*robot.estimated_poses[:, :2].T, color=colour, linewidth=1.2, linestyle='--')
+        if robot.true_path.size:
+            axes.plot(*robot.true_path[0, :2], marker='o', color=colour)
+        axes.scatter(*robot.final_landmark_means.T, marker='+', s=40, color=colour, zorder=4)
+        for mean, covariance in zip(robot.final_landmark_means,
+                                    robot.final_landmark_covariances):
+            axes.add_patch(_covariance_ellipse(mean, covariance, colour))
+    handles = [Line2D([], [], color='black', marker='x', linestyle='', label='true landmark'),
+               Line2D([], [], color='gray', linewidth=1.2, label='true path'),
+               Line2D([], [], color='gray', linewidth=1.2, linestyle='--',
+                      label='estimated path'),
+               Line2D([], [], color='gray', marker='+', linestyle='',
+                      label=f'estimated landmark, {ELLIPSE_SIGMAS:g}-sigma ellipse'),
+               Line2D([], [], color='gray', marker='o', linestyle='', label='start')]
+    handles += [Line2D([], [], color=colours[name], linewidth=3, label=name)
+                for name in series.robots]
+    axes.legend(handles=handles, loc='upper left', bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    axes.set_aspect('equal', adjustable='datalim')
+    axes.set_xlabel('x [m]')
+    axes.set_ylabel('y [m]')
+    axes.set_title(title)
+    axes.grid(alpha=0.3)
+    return _save(figure, path)
+
+
+def plot_pose_errors(series, path, title='Pose error'):
+    """Each robot's position error [m] and heading error [deg] against the step.
+
+    Parameters
+    ----------
+    series : fastslam_bringup.evaluation.RunSeries
+    path : str or pathlib.Path
+    title : str, optional
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    figure = Figure(figsize=FIGURE_SIZE_IN, layout='constrained')
+    position_axes, heading_axes = figure.subplots(2, 1, sharex=True)
+    colours = robot_colours(series.robots)
+    for name, robot in series.robots.items():
+        position_axes.plot(robot.steps, robot.position_error_m, color=colours[name],
+                           label=name)
+        heading_axes.plot(robot.steps, np.degrees(robot.heading_error_rad),
+                          color=colours[name], label=name)
+    position_axes.set_ylim(bottom=0.0)
+    position_axes.set_ylabel('position error [m]')
+    heading_axes.set_ylabel('heading error [deg]')
+    heading_axes.set_xlabel('step')
+    position_axes.legend(fontsize=8)
+    for axes in (position_axes, heading_axes):
+        axes.grid(alpha=0.3)
+    figure.suptitle(title)
+    return _save(figure, path)
+
+
+def _draw_curves(axes, curves):
+    for index, curve in enumerate(curves):
+        colour = curve.colour or f'C{index % 10}'
+        axes.plot(curve.steps, curve.mean, color=colour, linestyle=curve.linestyle,
+                  linewidth=1.2, label=curve.label)
+        if curve.std is not None:
+            axes.fill_between(curve.steps, curve.mean - curve.std, curve.mean + curve.std,
+                              color=colour, alpha=0.2, linewidth=0)
+
+
+def plot_error_curves(curves, path, title, ylabel='position error [m]'):
+    """Error curves against the step on one axes (e.g. one per particle count).
+
+    Parameters
+    ----------
+    curves : list of ErrorCurve
+    path : str or pathlib.Path
+    title, ylabel : str
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    figure = Figure(figsize=FIGURE_SIZE_IN, layout='constrained')
+    axes = figure.add_subplot()
+    _draw_curves(axes, curves)
+    axes.set_ylim(bottom=0.0)
+    axes.set_xlabel('step')
+    axes.set_ylabel(ylabel)
+    axes.set_title(title)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=8)
+    return _save(figure, path)
+
+
+def plot_error_grid(panels, path, title, ylabel='error [m]', empty_note='nothing to show'):
+    """Small multiples: one panel per entry of ``panels``, up to :data:`PANELS_PER_PAGE`.
+
+    Parameters
+    ----------
+    panels : list of (str, list of ErrorCurve)
+        Panel title and its curves.
+    path : str or pathlib.Path
+    title, ylabel : str
+    empty_note : str, optional
+        Shown instead when ``panels`` is empty.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    if len(panels) > PANELS_PER_PAGE:
+        raise ValueError(f'{len(panels)} panels: at most {PANELS_PER_PAGE} fit a page')
+    figure = Figure(figsize=FIGURE_SIZE_IN, layout='constrained')
+    figure.suptitle(title)
+    if not panels:
+        figure.text(0.5, 0.5, empty_note, ha='center', va='center')
+        return _save(figure, path)
+    columns = min(4, len(panels))
+    rows = -(-len(panels) // columns)
+    grid = figure.subplots(rows, columns, sharex=True, squeeze=False).ravel()
+    for axes, (panel_title, curves) in zip(grid, panels):
+        _draw_curves(axes, curves)
+        axes.set_ylim(bottom=0.0)
+        axes.set_title(panel_title, fontsize=9)
+        axes.tick_params(labelsize=7)
+        axes.grid(alpha=0.3)
+    for axes in grid[len(panels):]:
+        axes.set_visible(False)
+    for axes in grid[max(len(panels) - columns, 0):len(panels)]:  # lowest of each column
+        axes.xaxis.set_tick_params(labelbottom=True)
+        axes.set_xlabel('step', fontsize=8)
+    for axes in grid[::columns]:
+        axes.set_ylabel(ylabel, fontsize=8)
+    handle_by_label = {}
+    for axes in grid[:len(panels)]:
+        for handle, label in zip(*axes.get_legend_handles_labels()):
+            handle_by_label.setdefault(label, handle)
+    if handle_by_label:
+        figure.legend(list(handle_by_label.values()), list(handle_by_label),
+                      loc='outside lower center', ncols=min(len(handle_by_label), 6),
+                      fontsize=8)
+    return _save(figure, path)
+
+
+def paged_paths(path, pages):
+    """``path`` for the first page, then ``<stem>_2<suffix>``, ``<stem>_3<suffix>``, ..."""
+    path = Path(path)
+    return [path] + [path.with_name(f'{path.stem}_{page}{path.suffix}')
+                     for page in range(2, pages + 1)]
+
+
+def plot_error_grid_pages(panels, path, title, **kwargs):
+    """:func:`plot_error_grid` over as many pages as ``panels`` need (one if empty).
+
+    Returns
+    -------
+    list of pathlib.Path
+        Written pages; see :func:`paged_paths`.
+    """
+    pages = [panels[start:start + PANELS_PER_PAGE]
+             for start in range(0, len(panels), PANELS_PER_PAGE)] or [[]]
+    written = []
+    for number, (page, page_path) in enumerate(zip(pages, paged_paths(path, len(pages))), 1):
+        page_title = title if len(pages) == 1 else f'{title} ({number}/{len(pages)})'
+        written.append(plot_error_grid(page, page_path, page_title, **kwargs))
+    return written
+
+
+def plot_shared_landmark_errors(series, path):
+    """Error [m] against the step of every landmark two or more robots observed, one panel
+    per landmark and one line per robot that mapped it: the report's figures 6-10.
+
+    Returns
+    -------
+    list of pathlib.Path
+        Written pages (12 landmarks a page).
+    """
+    colours = robot_colours(series.robots)
+    panels = []
+    for landmark_id in series.shared_landmark_ids.tolist():
+        column = int(np.searchsorted(series.landmark_ids, landmark_id))
+        if column >= series.landmark_ids.size or series.landmark_ids[column] != landmark_id:
+            continue  # observed but not in the true map: nothing to score
+        curves = [ErrorCurve(name, robot.map_steps, robot.landmark_errors_m[:, column],
+                             colour=colours[name])
+                  for name, robot in series.robots.items()
+                  if np.isfinite(robot.landmark_errors_m[:, column]).any()]
+        panels.append((f'landmark {landmark_id}', curves))
+    return plot_error_grid_pages(
+        panels, path, 'Errors of landmarks observed by two or more robots',
+        ylabel='landmark error [m]', empty_note='no landmark was observed by two or more robots')
+
+
+def write_run_figures(series, figures_dir):
+    """Write map.png, pose_error.png and shared_landmark_errors*.png into ``figures_dir``.
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
+    figures_dir = Path(figures_dir)
+    for stale_page in figures_dir.glob('shared_landmark_errors_*.png'):
+        stale_page.unlink()  # a previous evaluation may have needed more pages
+    return [plot_map(series, figures_dir / 'map.png'),
+            plot_pose_errors(series, figures_dir / 'pose_error.png'),
+            *plot_shared_landmark_errors(series, figures_dir / 'shared_landmark_errors.png')]

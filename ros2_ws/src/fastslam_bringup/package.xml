@@ -1,0 +1,27 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>fastslam_bringup</name>
+  <version>0.1.0</version>
+  <description>Bring-up of the multi-robot FastSLAM system: run_scenario (a whole recorded run as separate processes, evaluated), run_experiment (sweeps) with its report, the evaluation of a run from its bag and its figures, the process launcher, and the launch file of a whole run.</description>
+  <maintainer email="maintainers@fastslam.example.org">FastSLAM maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>fastslam_msgs</exec_depend>
+  <exec_depend>fastslam_util</exec_depend>
+  <exec_depend>fastslam_sim</exec_depend>
+  <exec_depend>fastslam_bag</exec_depend>
+  <exec_depend>fastslam_robot</exec_depend>
+  <exec_depend>landmark_broker</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- launch and launch_ros: only the launch file needs them (a full ROS 2 install) -->
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""fastslam_mrclam."""

@@ -1,0 +1,390 @@
+"""Import a UTIAS MRCLAM dataset folder as a bag of the system's inputs, ready to replay.
+
+    import_mrclam MRCLAM_Dataset7 bags/mrclam7 [--step-period-s 0.2] [--robots 1,2,3]
+                  [--duration-s 120] [--config mrclam.yaml] [--no-step-end-odometry]
+    run_scenario --replay bags/mrclam7 --fusion none --particles 100 --out runs/mrclam7
+
+Writes OUT_BAG, a rosbag2 MCAP bag (zstd chunks), with per robot robotN (RobotN_*.dat):
+
+  /robotN/odom                    nav_msgs/Odometry: one per odometry row, pose integrated from
+                                  the commands (report eqs. 1-3) from the true start pose
+  /robotN/ground_truth            geometry_msgs/PoseStamped: one per ground-truth row (frame map)
+  /robotN/landmark_observations   fastslam_msgs/LandmarkObservationArray: one per step, stamped
+                                  at the step's end, measurements moved to the body frame there
+  /robotN/robot_observations      the same type: sightings of other robots, one array per
+                                  measurement time, landmark_id = the seen robot's subject
+  /landmarks/ground_truth         fastslam_msgs/LandmarkEstimateArray: the surveyed map (once)
+
+and OUT_BAG/run.yaml (scenario, robots, steps, step period, seed and the FastSLAM node
+parameters of --config, which `run_scenario --replay` applies). Conventions: see
+fastslam_mrclam.mrclam. By default every step end without an odometry row gets an odometry
+sample (pose by the motion model of the row in progress): the bag player hands a robot a
+step's inputs only up to the step's end stamp, and the robot processes observations only
+once odometry reaches their stamp.
+"""
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from fastslam_bag.bag_io import (LATCHED_QOS, VOLATILE_QOS, BagError, BagTopic, BagWriter,
+                                 typestore_with_workspace_types)
+
+from . import mrclam
+
+PACKAGE = 'fastslam_mrclam'
+CONFIG_NAME = 'mrclam.yaml'
+MAP_FRAME = 'map'
+ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
+TRUTH_TYPE = 'geometry_msgs/msg/PoseStamped'
+OBSERVATIONS_TYPE = 'fastslam_msgs/msg/LandmarkObservationArray'
+MAP_TYPE = 'fastslam_msgs/msg/LandmarkEstimateArray'
+TRUE_MAP_TOPIC = '/landmarks/ground_truth'
+NOISE_KEYS = ('range_std_m', 'range_std_per_m', 'bearing_std_rad')
+
+
+class ImportConfigError(Exception):
+    """Bad command-line input or configuration; the message says what."""
+
+
+def default_config_path() -> Path:
+    """config/mrclam.yaml of the installed package, else of the source tree."""
+    try:
+        from ament_index_python.packages import (PackageNotFoundError,
+                                                 get_package_share_directory)
+        try:
+            installed = Path(get_package_share_directory(PACKAGE), 'config', CONFIG_NAME)
+            if installed.is_file():
+                return installed
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    return Path(__file__).resolve().parent.parent / 'config' / CONFIG_NAME
+
+
+def load_config(path):
+    """The mapping of an mrclam.yaml: ``measurement_noise``, ``import``, ``fastslam_node``.
+
+    Raises
+    ------
+    ImportConfigError
+        Missing file, not YAML, or a section or noise value missing or invalid.
+    """
+    path = Path(path)
+    try:
+        config = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ImportConfigError(f'{path}: no such configuration file') from None
+    except (OSError, yaml.YAMLError) as err:
+        raise ImportConfigError(f'{path}: cannot read: {err}') from None
+    if not isinstance(config, dict):
+        raise ImportConfigError(f'{path}: expected a mapping')
+    for section in ('measurement_noise', 'fastslam_node'):
+        if not isinstance(config.get(section), dict):
+            raise ImportConfigError(f'{path}: section {section!r} (a mapping) is missing')
+    noise = config['measurement_noise']
+    for key in NOISE_KEYS:
+        value = noise.get(key)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ImportConfigError(f'{path}: measurement_noise.{key} must be a number, got {value!r}')
+    config.setdefault('import', {})
+    return config
+
+
+# --------------------------------------------------------------------------- messages
+class MessageFactory:
+    """Builds and CDR-serialises the bag's messages with a rosbags typestore."""
+
+    def __init__(self, typestore):
+        self.typestore = typestore
+        types = typestore.types
+        self.Time = types['builtin_interfaces/msg/Time']
+        self.Header = types['std_msgs/msg/Header']
+        self.Point = types['geometry_msgs/msg/Point']
+        self.Quaternion = types['geometry_msgs/msg/Quaternion']
+        self.Pose = types['geometry_msgs/msg/Pose']
+        self.Vector3 = types['geometry_msgs/msg/Vector3']
+        self.Twist = types['geometry_msgs/msg/Twist']
+        self.PoseWithCovariance = types['geometry_msgs/msg/PoseWithCovariance']
+        self.TwistWithCovariance = types['geometry_msgs/msg/TwistWithCovariance']
+        self.Odometry = types[ODOMETRY_TYPE]
+        self.PoseStamped = types[TRUTH_TYPE]
+        self.Observation = types['fastslam_msgs/msg/LandmarkObservation']
+        self.ObservationArray = types[OBSERVATIONS_TYPE]
+        self.Estimate = types['fastslam_msgs/msg/LandmarkEstimate']
+        self.EstimateArray = types[MAP_TYPE]
+        self._zeros36 = np.zeros(36)
+
+    def header(self, stamp_ns, frame_id):
+        stamp_ns = int(stamp_ns)
+        return self.Header(stamp=self.Time(sec=stamp_ns // mrclam.NS_PER_S,
+                                           nanosec=stamp_ns % mrclam.NS_PER_S),
+                           frame_id=frame_id)
+
+    def pose(self, x, y, yaw):
+        return self.Pose(position=self.Point(x=float(x), y=float(y), z=0.0),
+                         orientation=self.Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw),
+                                                     w=math.cos(0.5 * yaw)))
+
+    def odometry(self, robot, stamp_ns, pose, velocity):
+        msg = self.Odometry(
+            header=self.header(stamp_ns, f'{robot}/odom'), child_frame_id=f'{robot}/base_link',
+            pose=self.PoseWithCovariance(pose=self.pose(*pose), covariance=self._zeros36),
+            twist=self.TwistWithCovariance(
+                twist=self.Twist(linear=self.Vector3(x=float(velocity[0]), y=0.0, z=0.0),
+                                 angular=self.Vector3(x=0.0, y=0.0, z=float(velocity[1]))),
+                covariance=self._zeros36))
+        return self.typestore.serialize_cdr(msg, ODOMETRY_TYPE)
+
+    def ground_truth(self, stamp_ns, pose):
+        msg = self.PoseStamped(header=self.header(stamp_ns, MAP_FRAME), pose=self.pose(*pose))
+        return self.typestore.serialize_cdr(msg, TRUTH_TYPE)
+
+    def observations(self, robot, stamp_ns, step, ids, xy, covariances):
+        msg = self.ObservationArray(
+            header=self.header(stamp_ns, f'{robot}/base_link'), robot_id=robot, step=int(step),
+            observations=[self.Observation(landmark_id=int(i), x=float(p[0]), y=float(p[1]),
+                                           has_covariance=True,
+                                           covariance=np.asarray(c, dtype=np.float64).ravel())
+                          for i, p, c in zip(ids.tolist(), xy, covariances)])
+        return self.typestore.serialize_cdr(msg, OBSERVATIONS_TYPE)
+
+    def true_map(self, stamp_ns, ids, positions, covariances):
+        msg = self.EstimateArray(
+            header=self.header(stamp_ns, MAP_FRAME), source='ground_truth', step=0,
+            landmarks=[self.Estimate(landmark_id=int(i), x=float(p[0]), y=float(p[1]),
+                                     covariance=np.asarray(c, dtype=np.float64).ravel(),
+                                     observation_count=0, contributing_robots=[])
+                       for i, p, c in zip(ids.tolist(), positions, covariances)])
+        return self.typestore.serialize_cdr(msg, MAP_TYPE)
+
+
+def bag_topics(robots):
+    topics = [BagTopic(TRUE_MAP_TOPIC, MAP_TYPE, (LATCHED_QOS,))]
+    for robot in robots:
+        topics += [BagTopic(f'/{robot}/odom', ODOMETRY_TYPE, (VOLATILE_QOS,)),
+                   BagTopic(f'/{robot}/ground_truth', TRUTH_TYPE, (VOLATILE_QOS,)),
+                   BagTopic(f'/{robot}/landmark_observations', OBSERVATIONS_TYPE, (VOLATILE_QOS,)),
+                   BagTopic(f'/{robot}/robot_observations', OBSERVATIONS_TYPE, (VOLATILE_QOS,))]
+    return topics
+
+
+def _message_sources(conversion, factory):
+    """(topic, stamps (n,), serialise(i) -> bytes) of every topic, in a fixed order."""
+    sources = [(TRUE_MAP_TOPIC, np.array([conversion.start_ns], dtype=np.int64),
+                lambda i: factory.true_map(conversion.start_ns, conversion.landmark_ids,
+                                           conversion.landmark_positions,
+                                           conversion.landmark_covariances))]
+    for name, robot in conversion.robots.items():
+        def odometry(i, name=name, robot=robot):
+            return factory.odometry(name, robot.odometry_ns[i], robot.odometry_poses[i],
+                                    robot.odometry_velocities[i])
+
+        def truth(i, robot=robot):
+            return factory.ground_truth(robot.ground_truth_ns[i], robot.ground_truth[i])
+
+        def observations(i, name=name, sets=robot.landmark_observations):
+            return factory.observations(name, sets.stamps_ns[i], sets.steps[i], *sets.entries(i))
+
+        def sightings(i, name=name, sets=robot.robot_sightings):
+            return factory.observations(name, sets.stamps_ns[i], sets.steps[i], *sets.entries(i))
+
+        sources += [(f'/{name}/odom', robot.odometry_ns, odometry),
+                    (f'/{name}/ground_truth', robot.ground_truth_ns, truth),
+                    (f'/{name}/landmark_observations', robot.landmark_observations.stamps_ns,
+                     observations),
+                    (f'/{name}/robot_observations', robot.robot_sightings.stamps_ns, sightings)]
+    return sources
+
+
+def write_bag(conversion, out_bag, typestore=None):
+    """Write the conversion's messages to a new bag, in stamp order (log time = stamp).
+
+    Returns
+    -------
+    dict of str to int
+        Messages per topic.
+
+    Raises
+    ------
+    BagError
+        ``out_bag`` exists or cannot be written, or a message type is unknown.
+    """
+    typestore = typestore or typestore_with_workspace_types()
+    missing = [t for t in (OBSERVATIONS_TYPE, MAP_TYPE) if t not in typestore.fielddefs]
+    if missing:
+        raise BagError(out_bag, f'message types {", ".join(missing)} unknown: source the '
+                                'workspace (fastslam_msgs) first')
+    factory = MessageFactory(typestore)
+    sources = _message_sources(conversion, factory)
+    stamps = np.concatenate([stamps for _, stamps, _ in sources])
+    source_of = np.concatenate([np.full(len(s), k, dtype=np.int64)
+                                for k, (_, s, _) in enumerate(sources)])
+    index = np.concatenate([np.arange(len(s), dtype=np.int64) for _, s, _ in sources])
+    order = np.lexsort((index, source_of, stamps))
+    with BagWriter(out_bag, bag_topics(conversion.robots), typestore=typestore) as writer:
+        for k, i, stamp in zip(source_of[order].tolist(), index[order].tolist(),
+                               stamps[order].tolist()):
+            topic, _, serialise = sources[k]
+            writer.write(topic, stamp, serialise(i))
+        return writer.message_counts
+
+
+# --------------------------------------------------------------------------- run.yaml
+def robot_parameters(config, robots):
+    """FastSLAM node parameters per robot: the config's ``fastslam_node`` for each robot."""
+    def plain(value):  # a fresh copy per robot, so run.yaml has no YAML aliases
+        if isinstance(value, list):
+            return [float(x) for x in value]
+        return float(value) if isinstance(value, float) else value
+    return {robot: {key: plain(value) for key, value in config['fastslam_node'].items()}
+            for robot in robots}
+
+
+def run_record(conversion, config, config_path, dataset_dir):
+    """The OUT_BAG/run.yaml mapping."""
+    counts = {name: dict(robot.counts) for name, robot in conversion.robots.items()}
+    unknown = {name: {str(k): v for k, v in sorted(robot.unknown_barcodes.items(), key=str)}
+               for name, robot in conversion.robots.items()}
+    options = conversion.options
+    return {
+        'scenario': f'mrclam_{conversion.dataset_name}',
+        'robots': list(conversion.robots),
+        'steps': conversion.steps,
+        'step_period_s': conversion.step_period_ns / mrclam.NS_PER_S,
+        'seed': 0,
+        'robot_parameters': robot_parameters(config, conversion.robots),
+        'mrclam_import': {
+            'dataset': str(Path(dataset_dir).resolve()),
+            'config': str(Path(config_path).resolve()),
+            'start_time_s': conversion.start_ns / mrclam.NS_PER_S,
+            'duration_s': conversion.duration_s,
+            'range_std_m': options.range_std_m,
+            'range_std_per_m': options.range_std_per_m,
+            'bearing_std_rad': options.bearing_std_rad,
+            'max_range_m': options.max_range_m,
+            'step_end_odometry': options.step_end_odometry,
+            'odometry_lag_s': options.odometry_lag_s,
+            'turn_speed_scale': options.turn_speed_scale,
+            'counts': counts,
+            'unknown_barcodes': unknown,
+        },
+    }
+
+
+# -------------------------------------------------------------------------------- CLI
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f'must be a number > 0, got {text}')
+    return value
+
+
+def _robots(text):
+    try:
+        return mrclam.parse_robot_selection(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog='import_mrclam', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('dataset_dir', help='MRCLAM dataset folder (e.g. MRCLAM_Dataset7)')
+    parser.add_argument('out_bag', help='bag folder to create (must not exist)')
+    parser.add_argument('--step-period-s', type=_positive_float, default=None,
+                        help='step period [s] (default: the config\'s import.step_period_s, '
+                             f'else {mrclam.DEFAULT_STEP_PERIOD_S})')
+    parser.add_argument('--robots', type=_robots, default=None,
+                        help='comma-separated robots, 1-5 or robot1-robot5 (default: all in '
+                             'the folder)')
+    parser.add_argument('--duration-s', type=_positive_float, default=None,
+                        help='import only the first S seconds of the step grid')
+    parser.add_argument('--config', default=None,
+                        help=f'noise and node parameters (default: the package\'s {CONFIG_NAME})')
+    parser.add_argument('--no-step-end-odometry', dest='step_end_odometry',
+                        action='store_false',
+                        help='write odometry rows only (no sample at step ends)')
+    return parser.parse_args(argv)
+
+
+def import_dataset(options):
+    """Run the import described by parsed ``options``; returns (conversion, counts)."""
+    config_path = Path(options.config) if options.config else default_config_path()
+    config = load_config(config_path)
+    noise, settings = config['measurement_noise'], config['import']
+    conversion_options = mrclam.ConversionOptions(
+        step_period_s=options.step_period_s or float(settings.get(
+            'step_period_s', mrclam.DEFAULT_STEP_PERIOD_S)),
+        range_std_m=float(noise['range_std_m']),
+        range_std_per_m=float(noise['range_std_per_m']),
+        bearing_std_rad=float(noise['bearing_std_rad']),
+        duration_s=options.duration_s,
+        max_range_m=settings.get('max_range_m'),
+        step_end_odometry=options.step_end_odometry,
+        odometry_lag_s=float(settings.get('odometry_lag_s', 0.0)),
+        turn_speed_scale=float(settings.get('turn_speed_scale', 1.0)))
+    try:
+        conversion_options.validate()
+    except ValueError as err:
+        raise ImportConfigError(f'{config_path}: {err}') from None
+    dataset = mrclam.load_dataset(options.dataset_dir, options.robots)
+    conversion = mrclam.convert(dataset, conversion_options)
+    out_bag = Path(options.out_bag)
+    counts = write_bag(conversion, out_bag)
+    record = run_record(conversion, config, config_path, options.dataset_dir)
+    (out_bag / 'run.yaml').write_text(yaml.safe_dump(record, sort_keys=False))
+    return conversion, counts
+
+
+def report(conversion, counts, out_bag):
+    """Human-readable summary lines of an import."""
+    lines = [f'{out_bag}: {conversion.dataset_name}, {len(conversion.robots)} robot(s), '
+             f'{conversion.steps} steps of {conversion.step_period_ns / 1e9:g} s '
+             f'({conversion.duration_s:.1f} s from t = {conversion.start_ns / 1e9:.3f})']
+    for name, robot in conversion.robots.items():
+        c = robot.counts
+        line = (f'  {name}: odom {counts[f"/{name}/odom"]} ({c["odometry_rows_written"]} rows '
+                f'+ {c["step_end_odometry_samples"]} at step ends), ground truth '
+                f'{counts[f"/{name}/ground_truth"]}, landmark measurements '
+                f'{c["landmark_measurements"]}, robot sightings {c["robot_sightings"]}, '
+                f'outside the steps {c["measurements_outside_steps"]}')
+        if c['measurements_beyond_max_range']:
+            line += f', beyond max range {c["measurements_beyond_max_range"]}'
+        if robot.unknown_barcodes:
+            listed = ', '.join(f'{k} x{v}' for k, v in sorted(robot.unknown_barcodes.items(),
+                                                              key=str))
+            line += f', unknown barcodes: {listed}'
+        moved = c['odometry_stamps_moved']
+        if moved:
+            line += f', repeated odometry times moved 1 us: {moved}'
+        unsorted = sum(v for k, v in c.items() if k.startswith('unsorted_'))
+        if unsorted:
+            line += f', out-of-order rows sorted: {unsorted}'
+        lines.append(line)
+    return lines
+
+
+def main(argv=None):
+    options = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        conversion, counts = import_dataset(options)
+    except (mrclam.MrclamError, BagError, ImportConfigError) as err:
+        print(f'import_mrclam: error: {err}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('import_mrclam: interrupted', file=sys.stderr)
+        return 130
+    print('\n'.join(report(conversion, counts, options.out_bag)))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

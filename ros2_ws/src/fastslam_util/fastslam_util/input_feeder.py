@@ -1,0 +1,255 @@
+"""Base node of everything that feeds robots their inputs step by step: simulator and replay.
+
+It owns the per-robot input publishers, waits until the robots (and a recorder) are
+matched, then publishes steps either in lockstep with the robots' status reports
+(synchronous: at most ``max_steps_ahead`` steps not yet reported by every robot, and
+optionally no more than ``rate_hz`` steps per second) or at a fixed rate (free-running),
+and exits after the last step.
+"""
+import collections
+import json
+import time
+
+from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, RobotStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool, Header
+
+from .conversions import seconds_to_stamp
+from .lockstep import Lockstep
+from .node import Throttle, run_node, wait_for_acknowledgements
+from .parameters import declare_parameters, descriptor
+from .qos import LATCHED_QOS, reliable_keep_last
+
+# A replay sends up to ~2000 odometry and ground-truth messages per second and robot
+# (MRCLAM: ~13 of each per 0.2 s step, at up to 40 steps/s): the history holds seconds of
+# them (see fastslam_util.qos).
+STREAM_QOS = reliable_keep_last(10000)
+CLOCK_QOS = reliable_keep_last(1000)
+MODES = ('synchronous', 'free_running')
+PROGRESS_EVERY_FRACTION = 0.1
+ACK_TIMEOUT_S = 30.0  # at most this long [s] at the end for subscribers to acknowledge
+
+
+FEEDER_PARAMETERS = [
+    ('mode', 'synchronous', descriptor(f'One of {", ".join(MODES)}')),
+    ('rate_hz', 0.0, descriptor(
+        'Free-running: steps per second (0: the data\'s own step period). Synchronous: at '
+        'most this many steps per second, e.g. to watch a run at real time (0: as fast as '
+        'the robots go)', float_range=(0.0, 1e6))),
+    ('required_subscribers', 1, descriptor(
+        'Subscribers each robot\'s odom and landmark_observations need before the run starts '
+        '(the robot, plus a recorder)', integer_range=(0, 100))),
+    ('required_observers', 0, descriptor(
+        'Subscribers ground_truth and /clock need before the run starts (a recorder)',
+        integer_range=(0, 100))),
+    ('ready_topic', '', descriptor(
+        'std_msgs/Bool topic (latched) that must say true before the run starts, e.g. the '
+        'recorder\'s /recorder/ready; empty: none')),
+    ('startup_timeout_s', 60.0, descriptor(
+        'Wall time to wait for the robots and subscribers before giving up',
+        float_range=(0.0, 3600.0))),
+    ('max_steps_ahead', 2, descriptor(
+        'Synchronous mode: steps published but not yet reported by every robot, at most; 1 is '
+        'strict lockstep, 2 lets a step\'s input wait in the robots\' queues while they finish '
+        'the one before (each robot still runs every step in order)', integer_range=(1, 1000))),
+    ('sync_timeout_s', 5.0, descriptor(
+        'Synchronous mode: wall time to wait for a robot\'s status before going on without it',
+        float_range=(0.0, 3600.0))),
+    ('map_frame', 'map', descriptor('World frame of ground truth')),
+    ('timing_file', '', descriptor(
+        'If set, a JSON file written at the end: steps, startup_s (waiting for the nodes), '
+        'stepping_s (first step to the robots\' last report), wall time, and '
+        'rejected_statuses (count per reason)')),
+]
+
+
+class InputFeeder(Node):
+    """Publishes robots' inputs step by step; subclasses say what a step is.
+
+    Subclasses call :meth:`setup_feeder` once they know the robots and the step period,
+    and implement :meth:`publish_start` (what precedes the first step) and
+    :meth:`publish_next_step` (publish one step and return the step index its
+    observations carry, which the robots echo in their status); ``total_steps`` bounds it.
+    """
+
+    def __init__(self, node_name, extra_parameters):
+        super().__init__(node_name)
+        declare_parameters(self, FEEDER_PARAMETERS + extra_parameters)
+        self.mode = self.value('mode')
+        if self.mode not in MODES:
+            raise ValueError(f'parameter mode must be one of {MODES}, got {self.mode!r}')
+        self.map_frame = self.value('map_frame')
+        self.rate_hz = self.value('rate_hz')
+        self.started_at = time.monotonic()
+        self.first_step_at = None
+        self.running = False
+        self.finished = False
+        self.ready_signal = not self.value('ready_topic')
+        self.steps_published = 0
+        self.step_allowed = True  # synchronous mode under a rate cap: the cap allows a step
+        self.next_progress = PROGRESS_EVERY_FRACTION
+        self.rejections = collections.Counter()  # statuses not counted, per reason
+        self.rejection_log = Throttle()
+
+    def value(self, name):
+        return self.get_parameter(name).value
+
+    def setup_feeder(self, robots, step_period_s, total_steps):
+        """Create the publishers for ``robots`` and start waiting for the run to begin."""
+        self.robots = list(robots)
+        self.step_period_s = step_period_s
+        self.total_steps = total_steps
+        self.lockstep = Lockstep(self.robots, self.value('sync_timeout_s'),
+                                 self.value('max_steps_ahead'))
+        self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
+        self.map_pub = self.create_publisher(LandmarkEstimateArray, '/landmarks/ground_truth',
+                                             LATCHED_QOS)
+        self.pubs = {name: (
+            self.create_publisher(Odometry, f'/{name}/odom', STREAM_QOS),
+            self.create_publisher(LandmarkObservationArray, f'/{name}/landmark_observations',
+                                  STREAM_QOS),
+            self.create_publisher(PoseStamped, f'/{name}/ground_truth', STREAM_QOS))
+            for name in self.robots}
+        self.status_subs = {name: self.create_subscription(
+            RobotStatus, f'/{name}/status', lambda msg, n=name: self.on_status(n, msg),
+            STREAM_QOS) for name in self.robots}
+        if not self.ready_signal:
+            self.create_subscription(Bool, self.value('ready_topic'), self.on_ready, LATCHED_QOS)
+        self.startup_timer = self.create_timer(0.02, self.start_when_ready)
+
+    # ------------------------------------------------------------------ start
+    def on_ready(self, msg):
+        self.ready_signal = self.ready_signal or msg.data
+
+    def missing_nodes(self):
+        """What the run still waits for before its first step."""
+        required, observers = self.value('required_subscribers'), self.value('required_observers')
+        missing = [] if self.ready_signal else [f'true on {self.value("ready_topic")}']
+        if self.clock_pub.get_subscription_count() < observers:
+            missing.append('/clock subscribers')
+        for name in self.robots:
+            odom, observations, truth = self.pubs[name]
+            if min(odom.get_subscription_count(), observations.get_subscription_count()) < required:
+                missing.append(f'{name} input subscribers')
+            if truth.get_subscription_count() < observers:
+                missing.append(f'{name}/ground_truth subscribers')
+            if self.mode == 'synchronous' and self.status_subs[name].get_publisher_count() < 1:
+                missing.append(f'{name}/status')
+        return missing
+
+    def start_when_ready(self):
+        missing = self.missing_nodes()
+        timeout_s = self.value('startup_timeout_s')
+        if missing and time.monotonic() - self.started_at < timeout_s:
+            return
+        self.startup_timer.cancel()
+        if missing:
+            self.get_logger().error(f'giving up after {timeout_s} s waiting for {", ".join(missing)}')
+            self.finish(success=False)
+        self.running = True
+        self.first_step_at = time.monotonic()
+        self.publish_start()
+        if self.mode == 'synchronous':
+            self.create_timer(0.05, self.check_sync_timeout)
+            if self.rate_hz:
+                self.create_timer(1.0 / self.rate_hz, self.allow_step)
+            self.advance()
+        else:
+            self.create_timer(1.0 / (self.rate_hz or 1.0 / self.step_period_s), self.step)
+
+    # ------------------------------------------------------------------- steps
+    def header(self, stamp_s, frame):
+        return Header(stamp=seconds_to_stamp(stamp_s), frame_id=frame)
+
+    def step(self):
+        """Publish the next step, or finish once the robots are done with the last one."""
+        if self.finished:
+            return
+        if self.steps_published >= self.total_steps:
+            if self.lockstep.awaited() and not self.lockstep.overdue(time.monotonic()):
+                return  # let the robots finish the last step
+            self.write_timing()
+            self.finish(success=True)
+        self.lockstep.published(self.publish_next_step(), time.monotonic())
+        self.steps_published += 1
+        if self.steps_published / self.total_steps >= self.next_progress - 1e-9:
+            self.next_progress += PROGRESS_EVERY_FRACTION
+            self.get_logger().info(f'progress: step {self.steps_published}/{self.total_steps} '
+                                   f'({time.monotonic() - self.started_at:.1f} s)')
+
+    def advance(self):
+        """Synchronous mode: publish while the window and the rate cap allow; finish after
+        the last step."""
+        while (not self.finished and self.steps_published < self.total_steps
+               and self.lockstep.can_publish() and self.step_allowed):
+            self.step()
+            self.step_allowed = not self.rate_hz
+        if self.steps_published >= self.total_steps:
+            self.step()
+
+    def allow_step(self):
+        """Synchronous mode under a rate cap: one more step is due (at most one waits)."""
+        self.step_allowed = True
+        self.advance()
+
+    def on_status(self, name, msg):
+        reason = ('status_wrong_robot' if msg.robot_id != name
+                  else self.lockstep.rejection(name, msg.step))
+        if reason is not None:
+            self.rejections[reason] += 1
+            if self.rejection_log.ready():
+                self.get_logger().warning(
+                    f'rejected status on /{name}/status ({reason}): robot_id {msg.robot_id!r}, '
+                    f'step {msg.step}, last published {self.lockstep.step} '
+                    f'({self.rejections.total()} rejected so far)')
+            return
+        if self.lockstep.reported(name, msg.step):
+            self.get_logger().info(f'{name} reports again (step {msg.step}): waiting for it')
+        if self.running and self.mode == 'synchronous':
+            self.advance()
+
+    def check_sync_timeout(self):
+        late = self.lockstep.overdue(time.monotonic())
+        if late:
+            self.get_logger().warning(
+                f'no status from {", ".join(late)} within {self.lockstep.timeout_s} s at step '
+                f'{self.lockstep.step}: going on without them until they report again')
+        self.advance()
+
+    def write_timing(self):
+        now = time.monotonic()
+        timing = {'steps': self.steps_published,
+                  'startup_s': self.first_step_at - self.started_at,
+                  'stepping_s': now - self.first_step_at,
+                  'rejected_statuses': dict(sorted(self.rejections.items()))}
+        self.get_logger().info(
+            f'done: {timing["steps"]} steps in {timing["stepping_s"]:.2f} s '
+            f'({timing["steps"] / max(timing["stepping_s"], 1e-9):.0f} steps/s) after '
+            f'{timing["startup_s"]:.2f} s waiting for the nodes'
+            + (f'; statuses rejected: {timing["rejected_statuses"]}' if self.rejections else ''))
+        if self.value('timing_file'):
+            with open(self.value('timing_file'), 'w') as timing_file:
+                json.dump(timing, timing_file)
+
+    def finish(self, success):
+        """Exit once every subscriber (a lagging recorder) acknowledged what was sent.
+
+        A writer's unacknowledged samples die with its process: without this wait a
+        recorder behind on the feeder's many odometry and ground-truth messages lost the
+        last steps of a long replay.
+        """
+        self.finished = True
+        wait_for_acknowledgements(self, ACK_TIMEOUT_S)
+        raise SystemExit(0 if success else 1)
+
+
+def run_feeder(node_class, args, prog, description, expected_errors):
+    """The ``main()`` of a feeder node: it exits with 0 after its last step, 1 if it gave up
+    waiting for the nodes, 2 for a bad parameter or input file (``expected_errors``)."""
+    return run_node(node_class, args, prog=prog, description=description,
+                    expected_errors=expected_errors, error_status=2,
+                    executor_class=SingleThreadedExecutor)

@@ -1,0 +1,67 @@
+"""Lockstep bookkeeping of the feeders: who a step waits for, and which reports count."""
+import pytest
+from fastslam_util.lockstep import Lockstep
+
+
+def test_a_step_waits_for_every_robot_until_the_timeout():
+    lockstep = Lockstep(['robot1', 'robot2'], timeout_s=2.0)
+    lockstep.published(0, now_s=10.0)
+    assert lockstep.awaited() == ['robot1', 'robot2']
+    lockstep.reported('robot1', 0)
+    assert lockstep.awaited() == ['robot2']
+    assert lockstep.overdue(11.0) == []
+    assert lockstep.overdue(12.0) == ['robot2']
+    lockstep.published(1, now_s=12.0)
+    assert lockstep.awaited() == ['robot1']
+    assert lockstep.reported('robot2', 1)  # back: waited for again
+    assert lockstep.awaited() == ['robot1']
+
+
+def test_a_report_of_a_step_not_yet_published_is_rejected():
+    lockstep = Lockstep(['robot1', 'robot2'], timeout_s=2.0)
+    assert lockstep.rejection('robot1', 0) == 'status_step_ahead'  # nothing published yet
+    lockstep.published(5, now_s=0.0)
+    assert lockstep.rejection('robot1', 6) == 'status_step_ahead'
+    assert lockstep.rejection('robot1', 2**64 - 1) == 'status_step_ahead'
+    assert lockstep.rejection('robot1', 5) is None
+    assert lockstep.rejection('robot1', 3) is None  # late, but not yet contradicted
+
+
+def test_a_report_below_the_robots_last_one_is_rejected():
+    lockstep = Lockstep(['robot1'], timeout_s=2.0)
+    lockstep.published(5, now_s=0.0)
+    lockstep.reported('robot1', 5)
+    assert lockstep.rejection('robot1', 4) == 'status_step_behind'
+    assert lockstep.rejection('robot1', 5) is None  # a repeat changes nothing
+    assert lockstep.awaited() == []
+
+
+def test_a_window_of_two_keeps_at_most_two_steps_outstanding():
+    lockstep = Lockstep(['robot1', 'robot2'], timeout_s=2.0, window=2)
+    lockstep.published(0, now_s=0.0)
+    assert lockstep.can_publish()
+    lockstep.published(1, now_s=0.1)
+    assert not lockstep.can_publish()
+    lockstep.reported('robot1', 0)
+    assert not lockstep.can_publish()  # robot2 still owes step 0
+    lockstep.reported('robot2', 0)
+    assert lockstep.can_publish()
+    lockstep.published(2, now_s=0.2)
+    assert lockstep.awaited() == ['robot1', 'robot2']
+    lockstep.reported('robot1', 2)
+    assert not lockstep.can_publish()  # robot2 owes steps 1 and 2
+
+
+def test_the_timeout_runs_from_the_oldest_outstanding_step():
+    lockstep = Lockstep(['robot1', 'robot2'], timeout_s=2.0, window=2)
+    lockstep.published(0, now_s=0.0)
+    lockstep.published(1, now_s=1.5)
+    lockstep.reported('robot1', 1)
+    assert lockstep.overdue(1.9) == []
+    assert lockstep.overdue(2.0) == ['robot2']
+    assert lockstep.can_publish() and lockstep.awaited() == []
+
+
+def test_a_window_below_one_is_refused():
+    with pytest.raises(ValueError, match='window must be at least 1'):
+        Lockstep(['robot1'], timeout_s=1.0, window=0)
