@@ -115,7 +115,7 @@ def test_the_shared_rules_import_without_ros():
         'sys.meta_path.insert(0, Block())\n'
         'import numpy.linalg\n'
         'before = set(sys.modules)\n'
-        'import fastslam_util.errors, fastslam_util.lockstep\n'
+        'import fastslam_util.rules, fastslam_util.errors, fastslam_util.lockstep\n'
         'added = {name.split(".")[0] for name in set(sys.modules) - before}\n'
         'foreign = added - set(sys.stdlib_module_names) - {"numpy", "fastslam_util"}\n'
         'assert not foreign, foreign\n')

@@ -53,6 +53,7 @@ sys.path[:0] = [str(REPO / 'ros2_ws' / 'src' / package)
 from fastslam_robot.core import FastSlam, FastSlamConfig, Observations  # noqa: E402
 from fastslam_robot.core.odometry import OdometryTrack  # noqa: E402
 from fastslam_mrclam import mrclam  # noqa: E402
+from fastslam_util.rules import wrap_angle  # noqa: E402
 
 DEFAULT_DATASET = REPO.parent / 'shared' / 'datasets' / 'mrclam' / 'MRCLAM_Dataset7'
 CONFIG_PATH = REPO / 'ros2_ws' / 'src' / 'fastslam_mrclam' / 'config' / 'mrclam.yaml'
@@ -80,7 +81,7 @@ def relative_motion(start, end):
     dx, dy = end[..., 0] - start[..., 0], end[..., 1] - start[..., 1]
     c, s = np.cos(start[..., 2]), np.sin(start[..., 2])
     return np.stack([c * dx + s * dy, -s * dx + c * dy,
-                     mrclam.wrap_angle(end[..., 2] - start[..., 2])], -1)
+                     wrap_angle(end[..., 2] - start[..., 2])], -1)
 
 
 def odometry_corrections(dataset):
@@ -123,7 +124,7 @@ def odometry_statistics(dataset):
         commanded = np.stack([robot.odometry[:-1, 0] * dt, robot.odometry[:-1, 1] * dt], -1)
         true_controls = mrclam.control_between(truth[:-1], truth[1:])
         residual = true_controls - commanded
-        residual[:, 1] = mrclam.wrap_angle(residual[:, 1])
+        residual[:, 1] = wrap_angle(residual[:, 1])
         increments.append(residual[dt < MAX_INCREMENT_S])
         stationary += int(np.count_nonzero(np.all(robot.odometry == 0.0, axis=1)))
         rows += robot.odometry.shape[0]
@@ -133,7 +134,7 @@ def odometry_statistics(dataset):
             good = span < n * MAX_INCREMENT_S
             error = (relative_motion(truth[start], truth[start + n])
                      - relative_motion(odometry[start], odometry[start + n]))
-            error[:, 2] = mrclam.wrap_angle(error[:, 2])
+            error[:, 2] = wrap_angle(error[:, 2])
             windows[n].append(np.column_stack([error[good], span[good]]))
     increments = np.concatenate(increments)
     return {'increments': increments,
@@ -156,7 +157,7 @@ def measurement_residuals(dataset):
         predicted = mrclam.predicted_range_bearing(
             poses, np.array([truth[s] for s in subjects[seen].tolist()]).reshape(-1, 2))
         residual = robot.measurements[seen] - predicted
-        residual[:, 1] = mrclam.wrap_angle(residual[:, 1])
+        residual[:, 1] = wrap_angle(residual[:, 1])
         landmark_rows.append(np.column_stack([residual, robot.measurements[seen, 0]]))
         gaps.append(np.diff(np.unique(robot.measurement_ns[seen])) / 1e9)
         for index in np.flatnonzero(np.isin(subjects, list(mrclam.ROBOT_SUBJECTS))):
@@ -167,7 +168,7 @@ def measurement_residuals(dataset):
             me = mrclam.interpolate_poses(t, robot.ground_truth_ns, robot.ground_truth)
             them = mrclam.interpolate_poses(t, other.ground_truth_ns, other.ground_truth)
             e = robot.measurements[index] - mrclam.predicted_range_bearing(me, them[:, :2])[0]
-            robot_rows.append((e[0], mrclam.wrap_angle(e[1]), robot.measurements[index, 0]))
+            robot_rows.append((e[0], wrap_angle(e[1]), robot.measurements[index, 0]))
     return (np.concatenate(landmark_rows), np.array(robot_rows).reshape(-1, 3),
             np.concatenate(gaps))
 

@@ -3,7 +3,7 @@
 <package format="3">
   <name>fastslam_util</name>
   <version>0.1.0</version>
-  <description>Plumbing shared by the node packages of the multi-robot FastSLAM system (as nav2_util serves Nav2): node main() with the signal-and-acknowledge shutdown, QoS helpers, parameter descriptors, stamp and orientation conversions, error base classes, and the input feeder base node with its lockstep bookkeeping, shared by the world simulator and the bag player.</description>
+  <description>Plumbing shared by the node packages of the multi-robot FastSLAM system (as nav2_util serves Nav2): node main() with the signal-and-acknowledge shutdown, QoS helpers, parameter descriptors, stamp and orientation conversions, error base classes, the ROS-free rules every package applies (angle wrapping, covariance validity), and the input feeder base node with its lockstep bookkeeping, shared by the world simulator and the bag player.</description>
   <maintainer email="maintainers@fastslam.example.org">FastSLAM maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -15,7 +15,8 @@ setup(
     maintainer='FastSLAM maintainers',
     maintainer_email='maintainers@fastslam.example.org',
     description='Plumbing shared by the FastSLAM node packages: node main() and shutdown, '
-                'QoS, parameter descriptors, stamp conversions, error bases, the input feeder '
-                'base node of the simulator and the bag player.',
+                'QoS, parameter descriptors, stamp conversions, error bases, the shared rules '
+                '(angle wrapping, covariance validity) and the input feeder base node of the '
+                'simulator and the bag player.',
     license='Apache-2.0',
 )

@@ -5,7 +5,7 @@ estimated poses at every step, the error of every landmark of the true map after
 step and the final map. :func:`summarize` turns it into the JSON-ready summary;
 :func:`save_series` / :func:`load_series` keep the series next to it (``series.npz``) for
 the sweep report. Apart from reading the bag (fastslam_bag.bag_io, ROS-free) it needs
-numpy, and PyYAML for run.yaml.
+numpy, PyYAML for run.yaml, and the shared rules (fastslam_util.rules, ROS-free).
 
 Matching
 --------
@@ -71,6 +71,7 @@ import numpy as np
 import yaml
 
 from fastslam_bag import bag_io
+from fastslam_util.rules import wrap_angle
 
 POSE_NEES_BOUND_95 = 7.814727903251178  # chi-square 95 % quantile, 3 dof
 LANDMARK_NEES_BOUND_95 = 5.991464547107979  # chi-square 95 % quantile, 2 dof: -2 ln 0.05
@@ -170,11 +171,6 @@ def _estimates(msg):
 
 
 # ------------------------------------------------------------------------- numerics
-def wrap_angle(angle):
-    """Wrap angles [rad] to [-pi, pi)."""
-    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
-
-
 MIN_EIGENVALUE_RATIO = 1e-12
 
 

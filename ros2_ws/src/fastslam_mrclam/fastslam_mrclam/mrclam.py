@@ -70,6 +70,7 @@ from pathlib import Path
 from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
+from fastslam_util.rules import wrap_angle
 
 ROBOT_SUBJECTS = range(1, 6)  # subjects 1-5 are robots
 NS_PER_S = 1_000_000_000
@@ -321,11 +322,6 @@ def load_dataset(folder, robots: Optional[Sequence[int]] = None) -> Dataset:
 
 
 # ----------------------------------------------------------------------------- geometry
-def wrap_angle(angle):
-    """Wrap angles [rad] to ``[-pi, pi)``."""
-    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def rotation(theta):
     """Rotation matrices ``[[c, -s], [s, c]]`` of angles ``theta``, shape ``theta.shape + (2, 2)``."""
     c, s = np.cos(theta), np.sin(theta)

@@ -7,32 +7,17 @@ import pytest
 
 from fastslam_sim.core.models import (
     motion_step, noise_factor, observe, relative_positions, visible, wrap_angle)
+from fastslam_util import rules
 
 FOV_180 = math.radians(180.0)
 RANGE = 4.0
 
 
-@pytest.mark.parametrize('theta, expected', [
-    (0.0, 0.0),
-    (math.pi, math.pi),
-    (-math.pi, math.pi),
-    (3.0 * math.pi, math.pi),
-    (-3.0 * math.pi, math.pi),
-    (1.5 * math.pi, -0.5 * math.pi),
-    (-1e-20, -1e-20),
-    (2.0 * math.pi - 1e-12, -1e-12),
-])
-def test_wrap_angle_maps_to_half_open_interval(theta, expected):
-    assert wrap_angle(theta) == pytest.approx(expected, abs=1e-15)
-
-
-def test_wrap_angle_array_stays_in_interval():
-    theta = np.linspace(-20.0, 20.0, 10001)
-    wrapped = wrap_angle(theta)
-    assert wrapped.shape == theta.shape
-    assert np.all(wrapped > -np.pi) and np.all(wrapped <= np.pi)
-    np.testing.assert_allclose(np.cos(wrapped), np.cos(theta), atol=1e-12)
-    np.testing.assert_allclose(np.sin(wrapped), np.sin(theta), atol=1e-12)
+def test_headings_are_wrapped_by_the_shared_rule():
+    """The one generic rule the simulator shares with the robots: [-pi, pi)."""
+    assert wrap_angle is rules.wrap_angle
+    pose = motion_step([0.0, 0.0, 3.0], [0.0, 0.5], [0.0, 0.0])
+    assert pose[2] == pytest.approx(3.5 - 2.0 * math.pi)
 
 
 def test_motion_step_follows_report_equations():

@@ -35,7 +35,7 @@ def test_shipped_scenario_loads(name):
     assert scenario.landmark_positions.shape == (len(scenario.landmark_ids), 2)
     for robot in scenario.robots:
         assert robot.controls.shape == (scenario.steps, 2)
-        assert -math.pi < robot.start_pose[2] <= math.pi
+        assert -math.pi <= robot.start_pose[2] < math.pi
     assert scenario.max_range_m == 4.0
     assert scenario.fov_rad == math.pi
 

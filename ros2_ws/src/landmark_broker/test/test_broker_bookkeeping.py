@@ -102,7 +102,7 @@ def test_the_allow_list_rejects_other_robots():
 @pytest.mark.parametrize('mean, covariance, landmark_id, count, reason', [
     ([np.nan, 0.0], GOOD_COVARIANCE, 5, 1, 'estimate_non_finite'),
     ([np.inf, 0.0], GOOD_COVARIANCE, 5, 1, 'estimate_non_finite'),
-    ([0.0, 0.0], [[np.nan, 0.0], [0.0, 1.0]], 5, 1, 'estimate_non_finite'),
+    ([0.0, 0.0], [[np.nan, 0.0], [0.0, 1.0]], 5, 1, 'covariance_non_finite'),
     ([0.0, 0.0], [[1.0, 0.2], [0.1, 1.0]], 5, 1, 'covariance_not_symmetric'),
     ([0.0, 0.0], [[1.0, 0.0], [0.0, -1.0]], 5, 1, 'covariance_not_positive_definite'),
     ([0.0, 0.0], [[1.0, 1.0], [1.0, 1.0]], 5, 1, 'covariance_not_positive_definite'),

@@ -164,7 +164,7 @@ def test_covariance_intersection_of_crossing_ellipses_weighs_them_equally():
 
 
 @pytest.mark.parametrize('covariance, reason', [
-    ([[np.nan, 0.0], [0.0, 1.0]], 'estimate_non_finite'),
+    ([[np.nan, 0.0], [0.0, 1.0]], 'covariance_non_finite'),
     ([[1.0, 0.5], [0.0, 1.0]], 'covariance_not_symmetric'),
     ([[1.0, 2.0], [2.0, 1.0]], 'covariance_not_positive_definite'),
 ])

@@ -1,6 +1,9 @@
 """Motion and observation models of the simulated world (report eqs. 1-5).
 
-Pure functions on numpy arrays, shared by the world simulator of this package.
+Pure functions on numpy arrays, shared by the world simulator of this package. They are
+the simulator's own, independent of the robots' filter (a bug shared by both could cancel
+itself out); only the generic rule of angle wrapping is the shared one
+(:func:`fastslam_util.rules.wrap_angle`, ``[-pi, pi)``).
 Units: metres and radians; poses are ``(x, y, theta)`` in the world frame, landmark
 observations are ``(x, y)`` in the robot's body frame (x forward, y to the left).
 
@@ -11,27 +14,7 @@ landmark exactly abeam (bearing +-90 degrees) is visible; one a hair behind is n
 """
 
 import numpy as np
-
-TWO_PI = 2.0 * np.pi
-
-
-def wrap_angle(theta):
-    """Wrap angles to the half-open interval (-pi, pi].
-
-    Parameters
-    ----------
-    theta : float or array_like
-        Angles [rad], any shape.
-
-    Returns
-    -------
-    float or numpy.ndarray
-        Angles [rad] of the same shape in (-pi, pi]; ``-pi`` maps to ``pi``.
-    """
-    wrapped = np.pi - np.mod(np.pi - np.asarray(theta, dtype=float), TWO_PI)
-    # np.mod may round a tiny negative remainder up to 2 pi, giving exactly -pi.
-    wrapped = np.where(wrapped <= -np.pi, wrapped + TWO_PI, wrapped)
-    return wrapped if wrapped.ndim else float(wrapped)
+from fastslam_util.rules import wrap_angle
 
 
 def motion_step(pose, control, noise):
@@ -39,7 +22,7 @@ def motion_step(pose, control, noise):
 
     ``x_t = x_{t-1} + (d + v1) cos(theta_{t-1})``,
     ``y_t = y_{t-1} + (d + v1) sin(theta_{t-1})``,
-    ``theta_t = theta_{t-1} + dtheta + v2``, wrapped to (-pi, pi].
+    ``theta_t = theta_{t-1} + dtheta + v2``, wrapped to [-pi, pi).
 
     Parameters
     ----------

@@ -30,8 +30,9 @@ File layout (units in brackets; keys without a default are required)::
             - {steps: int >= 1, d: float, dth: float}       # dth [rad] per step
             - {steps: int >= 1, d: float, turn_deg: float}  # turn_deg [deg] in total
 
-Controls must cover exactly ``steps`` steps. Covariances must be symmetric positive
-semi-definite (zero noise is allowed). Numbers may be written as integers where a float
+Controls must cover exactly ``steps`` steps. Covariances must be valid positive
+semidefinite covariances by the shared rule (:func:`fastslam_util.rules.covariance_problem`:
+finite, symmetric, eigenvalues in ``[0, 1e12]``; zero noise is allowed). Numbers may be written as integers where a float
 is expected, but booleans, strings and non-finite values are rejected.
 """
 
@@ -44,7 +45,7 @@ from typing import NamedTuple
 import numpy as np
 import yaml
 
-from .models import wrap_angle
+from fastslam_util.rules import covariance_problem, wrap_angle
 
 PACKAGE_NAME = 'fastslam_sim'
 SOURCE_SCENARIO_DIR = Path(__file__).resolve().parents[2] / 'scenarios'
@@ -52,8 +53,12 @@ DEFAULT_MAX_RANGE_M = 4.0
 DEFAULT_FOV_DEG = 180.0
 
 _ROBOT_NAME = re.compile(r'[A-Za-z][A-Za-z0-9_]*')
-# Relative tolerance on symmetry and on negative eigenvalues of a covariance.
-_COVARIANCE_RTOL = 1e-12
+# What the shared covariance rule's reasons mean in a scenario file's error message.
+_COVARIANCE_PROBLEMS = {
+    'covariance_not_symmetric': 'must be symmetric',
+    'covariance_not_positive_definite': 'must be positive semi-definite',
+    'covariance_out_of_range': 'has a variance above 1e12',
+}
 
 
 class ScenarioError(ValueError):
@@ -90,7 +95,7 @@ class RobotSpec:
     name : str
         Robot name, also its ROS namespace (e.g. ``robot1``).
     start_pose : numpy.ndarray, shape (3,)
-        True pose at step 0: ``(x [m], y [m], theta [rad])``, theta in (-pi, pi].
+        True pose at step 0: ``(x [m], y [m], theta [rad])``, theta in [-pi, pi).
     controls : numpy.ndarray, shape (T, 2)
         Commanded ``(d [m], dtheta [rad])`` of steps ``0 .. T-1``.
     """
@@ -254,14 +259,12 @@ class _Reader:
                 self.fail(f'{key}[{i}]', f'expected 2 entries, got {len(row)}')
             for j, entry in enumerate(row):
                 matrix[i, j] = self.number(entry, f'{key}[{i}][{j}]')
-        scale = max(np.abs(matrix).max(), np.finfo(float).tiny)
         for i in range(2):
             if matrix[i, i] < 0.0:
                 self.fail(f'{key}[{i}][{i}]', f'variance must be >= 0, got {matrix[i, i]}')
-        if abs(matrix[0, 1] - matrix[1, 0]) > _COVARIANCE_RTOL * scale:
-            self.fail(key, f'must be symmetric, got {matrix.tolist()}')
-        if np.linalg.eigvalsh(matrix).min() < -_COVARIANCE_RTOL * scale:
-            self.fail(key, f'must be positive semi-definite, got {matrix.tolist()}')
+        problem = covariance_problem(matrix, positive_definite=False)
+        if problem is not None:
+            self.fail(key, f'{_COVARIANCE_PROBLEMS[problem]}, got {matrix.tolist()}')
         return matrix
 
 

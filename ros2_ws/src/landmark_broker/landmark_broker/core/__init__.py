@@ -1,6 +1,6 @@
 """ROS-free core of the landmark broker: fusion strategies and the broker's bookkeeping.
 
-numpy and the standard library only. The node builds a :class:`BrokerConfig` from its
+numpy, the standard library and the ROS-free rules of fastslam_util only. The node builds a :class:`BrokerConfig` from its
 parameters, feeds each robot report to :meth:`LandmarkBroker.receive` and publishes
 :meth:`LandmarkBroker.fuse`.
 """

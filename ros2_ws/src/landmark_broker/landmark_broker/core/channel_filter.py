@@ -56,9 +56,9 @@ A robot that restarts (see the broker's restart rules) holds none of what it was
 import dataclasses
 
 import numpy as np
+from fastslam_util.rules import positive_definite_problem
 
 from .fusion import fuse_covariance_intersection, information_form, moment_form, symmetrised
-from .validation import covariance_problem
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -108,7 +108,7 @@ class ChannelFilter:
                 information -= channel.information
                 information_vector -= channel.information_vector
         information = symmetrised(information)
-        if covariance_problem(information) is None:
+        if positive_definite_problem(information) is None:
             mean, covariance = moment_form(information, information_vector)
         else:
             self.fallback_count += 1

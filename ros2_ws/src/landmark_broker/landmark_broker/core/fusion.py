@@ -62,8 +62,9 @@ information update) before its next report.
   is not fully added either.
 """
 import numpy as np
+from fastslam_util.rules import covariance_problem
 
-from .validation import InvalidEstimateError, covariance_problem
+from .validation import InvalidEstimateError
 
 FUSION_STRATEGIES = ('mean', 'inverse_covariance', 'covariance_intersection')
 
@@ -351,7 +352,7 @@ def fuse(strategy, means, covariances):
     ValueError
         Unknown strategy or wrong shapes.
     InvalidEstimateError
-        A mean is not finite or a covariance is not symmetric positive definite.
+        A mean is not finite or a covariance is not valid (fastslam_util.rules).
     """
     if strategy not in _FUSERS:
         raise ValueError(
