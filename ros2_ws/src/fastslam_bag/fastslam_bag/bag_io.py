@@ -1,6 +1,7 @@
 """Rosbag2 MCAP bags of a run: write, read, and recover a bag whose recorder was killed.
 
-ROS-free (rosbags and mcap only), so replay and evaluation code can use it without rclpy.
+ROS-free (rosbags, mcap and the ROS-free errors of fastslam_util), so replay and evaluation
+code can use it without rclpy.
 
 A bag is a rosbag2 (version 9) directory: ``metadata.yaml`` plus one ``.mcap`` file
 with zstd-compressed, CRC-checked chunks, the full ``ros2msg`` definition of every type
@@ -29,6 +30,7 @@ from typing import Callable, Iterable, Iterator, Mapping, Optional, Sequence, Un
 
 import yaml
 import zstandard
+from fastslam_util.errors import FileError
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
@@ -68,21 +70,9 @@ LATCHED_QOS = _offered_qos(QosDurability.TRANSIENT_LOCAL)
 VOLATILE_QOS = _offered_qos(QosDurability.VOLATILE)
 
 
-class BagError(Exception):
-    """A bag cannot be written, read or recovered; the message names the file.
-
-    Parameters
-    ----------
-    path : path-like
-        The bag directory or file concerned.
-    reason : str
-        What is wrong, without the path.
-    """
-
-    def __init__(self, path: PathLike, reason: str):
-        self.path = Path(path)
-        self.reason = reason
-        super().__init__(f'{self.path}: {reason}')
+class BagError(FileError):
+    """A bag cannot be written, read or recovered; the message names the bag directory or file
+    (``BagError(path, reason)``)."""
 
 
 def typestore_with_workspace_types(ament_prefix_path: Optional[str] = None) -> Typestore:

@@ -70,6 +70,7 @@ from pathlib import Path
 from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
+from fastslam_util.errors import FileError
 from fastslam_util.rules import wrap_angle
 
 ROBOT_SUBJECTS = range(1, 6)  # subjects 1-5 are robots
@@ -81,25 +82,9 @@ COMMENT_PREFIX = '#'
 ROBOT_FILE = re.compile(r'^Robot(\d+)_(Groundtruth|Odometry|Measurement)\.dat$')
 
 
-class MrclamError(Exception):
-    """A dataset folder or file that cannot be read; the message names the file (and line).
-
-    Parameters
-    ----------
-    path : path-like
-        The file or folder concerned.
-    reason : str
-        What is wrong.
-    line : int, optional
-        1-based line number in the file.
-    """
-
-    def __init__(self, path, reason, line=None):
-        self.path = Path(path)
-        self.reason = reason
-        self.line = line
-        where = f'{self.path}:{line}' if line is not None else f'{self.path}'
-        super().__init__(f'{where}: {reason}')
+class MrclamError(FileError):
+    """A dataset folder or file that cannot be read; the message names the file (and line):
+    ``MrclamError(path, reason, line=None)``."""
 
 
 # ------------------------------------------------------------------------------ parsing

@@ -1,0 +1,73 @@
+"""The shared node plumbing: conversions, QoS, descriptors, the log throttle, main()."""
+import math
+import subprocess
+import sys
+import time
+from types import SimpleNamespace
+
+import pytest
+from builtin_interfaces.msg import Time
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
+from fastslam_util import conversions, node, parameters, qos
+
+
+@pytest.mark.parametrize('seconds', [0.0, 1.0, 12.5, 1e-9, 1234567.000000001, 1.9999999996])
+def test_stamps_round_trip_through_seconds(seconds):
+    stamp = conversions.seconds_to_stamp(seconds)
+    assert isinstance(stamp, Time) and 0 <= stamp.nanosec < 1_000_000_000
+    assert conversions.stamp_to_seconds(stamp) == pytest.approx(seconds, abs=1e-9)
+    assert conversions.stamp_to_nanoseconds(stamp) == round(seconds * 1e9)
+
+
+def test_stamp_readers_take_any_message_with_the_fields():
+    decoded = SimpleNamespace(sec=3, nanosec=250_000_000)  # e.g. as rosbags decodes a bag
+    assert conversions.stamp_to_seconds(decoded) == 3.25
+    assert conversions.stamp_to_nanoseconds(decoded) == 3_250_000_000
+
+
+@pytest.mark.parametrize('yaw', [0.0, 0.3, -2.0, math.pi - 1e-9, -math.pi + 1e-9])
+def test_yaw_round_trips_through_a_quaternion_and_a_pose(yaw):
+    assert conversions.yaw_of(conversions.quaternion_of_yaw(yaw)) == pytest.approx(yaw, abs=1e-12)
+    pose = conversions.pose_message((1.5, -2.0, yaw))
+    assert (pose.position.x, pose.position.y, pose.position.z) == (1.5, -2.0, 0.0)
+    assert conversions.yaw_of(pose.orientation) == pytest.approx(yaw, abs=1e-12)
+
+
+def test_qos_profiles_are_reliable():
+    stream = qos.reliable_keep_last(1000)
+    assert (stream.depth, stream.history, stream.reliability, stream.durability) == (
+        1000, HistoryPolicy.KEEP_LAST, ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE)
+    latched = qos.LATCHED_QOS
+    assert (latched.depth, latched.durability) == (1, DurabilityPolicy.TRANSIENT_LOCAL)
+    everything = qos.reliable_keep_all(DurabilityPolicy.TRANSIENT_LOCAL)
+    assert everything.history == HistoryPolicy.KEEP_ALL
+    assert everything.reliability == ReliabilityPolicy.RELIABLE
+
+
+def test_a_descriptor_is_read_only_with_its_range():
+    described = parameters.descriptor('Particle count', integer_range=(1, 100))
+    assert described.read_only and described.description == 'Particle count'
+    assert (described.integer_range[0].from_value, described.integer_range[0].to_value) == (1, 100)
+    assert not described.floating_point_range
+    ranged = parameters.descriptor('Timeout [s]', read_only=False, float_range=(0, 3600))
+    assert not ranged.read_only
+    assert ranged.floating_point_range[0].to_value == 3600.0
+
+
+def test_the_throttle_says_yes_once_per_period():
+    throttle = node.Throttle(period_s=0.2)
+    assert throttle.ready() and not throttle.ready()
+    time.sleep(0.25)
+    assert throttle.ready()
+
+
+def test_a_node_main_answers_help_without_starting_ros():
+    code = ('import sys\n'
+            'from fastslam_util.node import run_node\n'
+            'sys.exit(run_node(None, ["prog", "--help"], prog="some_node",'
+            ' description="What it does."))\n')
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert 'usage: some_node' in result.stdout and 'What it does.' in result.stdout
