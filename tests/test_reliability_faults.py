@@ -129,13 +129,12 @@ def robot_statuses(run, robot):
 
 
 def every_step_in_order(statuses):
-    """True for statuses of steps 0, 1, ... in order, most of the run's.
+    """True for statuses of every step of the run, once each, in order.
 
-    The recorder, lagging on a loaded machine, can miss the last ones: the runner stops the
-    nodes once the simulator is done, and what a writer had not yet delivered is gone.
+    The bag holds them all: the runner stops the nodes once the simulator is done, and each
+    node waits for its subscribers (the recorder) to acknowledge what it sent before it exits.
     """
-    return ([s.step for s in statuses] == list(range(len(statuses)))
-            and len(statuses) >= 0.75 * STEPS)
+    return [s.step for s in statuses] == list(range(STEPS))
 
 
 def restart_index(statuses):
@@ -200,9 +199,8 @@ def test_a_restarted_robot_gets_the_current_fused_map_and_continues(robot_fault)
     assert 0 < len(before) < faults['start']
     first = after[0]
     assert first.step >= faults['start']
-    # Then every step, in order (but for a tail the recorder may miss: every_step_in_order).
-    assert [s.step for s in after] == list(range(first.step, first.step + len(after)))
-    assert len(after) >= 0.75 * (STEPS - first.step)
+    # Then every step to the end, in order.
+    assert [s.step for s in after] == list(range(first.step, STEPS))
     # Once the broker hears it again it gets the fused map: landmarks others hold with its
     # reports from before the kill, which it has not seen again since its restart.
     fused = next(s for s in after if s.fused_estimates_applied > 0).step
@@ -240,11 +238,10 @@ def test_robots_go_on_alone_while_the_broker_is_down_and_fusion_resumes_after_it
         assert all(s.fusion_round_trip_ms == 0.0 for s in alone), robot
         assert (statuses[went_alone].fused_estimates_applied
                 == alone[-1].fused_estimates_applied), robot
-        # Once the new broker answers, synchronous with it again (seen where the bag has
-        # the robot's statuses of the steps after its first map: every_step_in_order).
+        # Once the new broker answers, synchronous with it again.
         resumed = next((i for i in range(faults['start'], len(statuses))
                         if statuses[i].fusion_round_trip_ms > 0.0), None)
-        if len(statuses) > first_new + RESUME_WITHIN_STEPS:
+        if first_new + RESUME_WITHIN_STEPS < STEPS:
             assert resumed is not None and resumed <= first_new + RESUME_WITHIN_STEPS, robot
             after = statuses[resumed:]
             assert sum(s.fusion_round_trip_ms > 0.0 for s in after) >= 0.9 * len(after), robot

@@ -145,13 +145,10 @@ def test_estimates_with_garbage_equal_the_clean_run_exactly(runs):
     for robot in ROBOTS:
         poses, landmarks = pose_rows(fuzzed, robot), map_rows(fuzzed, robot)
         assert np.isfinite(poses).all() and np.isfinite(landmarks).all()
-        # Each pose recorded equals the clean run's at its stamp. The recorder, loaded by
-        # the garbage, can miss a sample of the pose topic (depth 10); the path (latched,
-        # depth 100) holds every step's pose.
-        clean_poses = {row[0]: row for row in pose_rows(clean, robot)}
-        assert len(poses) >= 0.98 * STEPS
-        for row in poses:
-            np.testing.assert_array_equal(row, clean_poses[row[0]])
+        # Every step's pose is recorded, and equals the clean run's (a synchronous robot
+        # publishes one pose a step); so does the path (latched) that holds them all.
+        assert len(poses) == STEPS
+        np.testing.assert_array_equal(poses, pose_rows(clean, robot))
         assert path(fuzzed, robot) == path(clean, robot)
         np.testing.assert_array_equal(landmarks, map_rows(clean, robot))
         statuses = robot_statuses(fuzzed, robot)

@@ -2,6 +2,7 @@
 announces readiness (latched) only once every topic has a publisher, closes the bag on
 SIGINT and SIGTERM, refuses bad input with one error line, and what a SIGKILLed recorder
 leaves is recovered by recover_bag."""
+import re
 import signal
 import subprocess
 import sys
@@ -17,12 +18,14 @@ from rosbags.interfaces import QosDurability
 from test_bag_io import messages_in_complete_chunks
 
 from fastslam_bag.bag_io import BagError, read_messages, topic_counts
-from fastslam_bag.recorder_node import RecorderConfig, RecorderConfigError, message_class
+from fastslam_bag.recorder_node import (WAITING_LOG_PERIOD_S, RecorderConfig, RecorderConfigError,
+                                       message_class)
 
 HELPER = str(Path(__file__).with_name('bag_publisher_helper.py'))
 READY_TOPIC = '/recorder/ready'
 COUNT = 200
 TIMEOUT_S = 30.0
+LOG_STAMP = re.compile(r'^\[\w+\] \[(\d+\.\d+)\]')
 
 
 def recorder_argv(tmp_path, output, keys, **parameters):
@@ -50,6 +53,11 @@ def wait_for_line(nodes, proc, line, timeout_s=TIMEOUT_S):
         assert proc.poll() is None, f'exited {proc.returncode}:\n{nodes.output(proc)}'
         assert time.monotonic() < deadline, f'no {line!r} in {timeout_s} s:\n{nodes.output(proc)}'
         time.sleep(0.05)
+
+
+def log_stamp(line):
+    """The wall-clock stamp [s] of an rcutils console line: ``[INFO] [1712.345] [node]: ...``."""
+    return float(LOG_STAMP.match(line).group(1))
 
 
 def recorder_log(nodes, proc):
@@ -126,16 +134,24 @@ def test_ready_only_once_every_topic_has_a_publisher(nodes, tmp_path):
     clock_publisher = start_publisher(nodes, 'clock_publisher', '--topics', 'clock',
                                       '--watch-ready', READY_TOPIC)
     wait_for_line(nodes, clock_publisher, 'matched')
-    time.sleep(0.5)  # five readiness checks of the recorder with /robot1/status unpublished
-    assert 'ready' not in nodes.output(clock_publisher).splitlines()
-
+    # The recorder sees the clock's publisher and says it still waits for the status topic's
+    # (a line at most every WAITING_LOG_PERIOD_S): it checked, and did not announce.
+    deadline = time.monotonic() + TIMEOUT_S + WAITING_LOG_PERIOD_S
+    while not any(line.endswith(': waiting for publishers on /robot1/status')
+                  for line in recorder_log(nodes, recorder)):
+        assert time.monotonic() < deadline, nodes.output(recorder)
+        time.sleep(0.05)
+    status_started = time.time()
     start_publisher(nodes, 'status_publisher', '--topics', 'status')
     wait_for_line(nodes, clock_publisher, 'ready')
     late_subscriber = start_publisher(nodes, 'late_subscriber', '--topics', 'clock',
                                       '--watch-ready', READY_TOPIC)
     wait_for_line(nodes, late_subscriber, 'ready')  # latched
-    assert any('ready: all 2 topics have publishers' in line
-               for line in recorder_log(nodes, recorder))
+    # Announced once, after the last publisher appeared (the log stamp is wall-clock time).
+    announced = [line for line in recorder_log(nodes, recorder)
+                 if line.endswith(': ready: all 2 topics have publishers')]
+    assert len(announced) == 1 and log_stamp(announced[0]) > status_started, announced
+    assert nodes.output(clock_publisher).splitlines().count('ready') == 1
 
 
 @pytest.mark.parametrize('problem', ['unknown_type', 'existing_output', 'unreadable_params'])

@@ -1,4 +1,6 @@
 """Bad input raises its ValueError subclass with a machine-readable reason, changing nothing."""
+import copy
+
 import numpy as np
 import pytest
 
@@ -116,10 +118,22 @@ def test_the_map_may_fill_up_exactly(slam):
 
 
 def test_unused_covariance_rows_are_not_checked(slam):
-    obs = observations(ids=[1, 2], xy=[[1.0, 0.5], [2.0, -1.0]],
-                       covariances=[NOT_POSITIVE_DEFINITE, [[0.02, 0.0], [0.0, 0.02]]],
-                       has_covariance=np.array([False, True]))
-    slam.step(GOOD_CONTROL, obs)
+    """A row whose has_covariance is False is neither checked nor used: the step with an
+    invalid covariance there equals, bit for bit, the step with a valid one there."""
+    def stepped(unused_row):
+        twin = copy.deepcopy(slam)
+        twin.step(GOOD_CONTROL, observations(
+            ids=[1, 2], xy=[[1.0, 0.5], [2.0, -1.0]],
+            covariances=[unused_row, [[0.02, 0.0], [0.0, 0.02]]],
+            has_covariance=np.array([False, True])))
+        return twin
+
+    before = snapshot(slam)
+    with_garbage = stepped(NOT_POSITIVE_DEFINITE)
+    with_valid = stepped([[0.5, 0.1], [0.1, 0.5]])
+    assert_unchanged(with_valid, snapshot(with_garbage))  # the same state after the step
+    assert not np.array_equal(with_garbage.poses, before['poses'])  # and the step ran
+    assert not np.array_equal(with_garbage.landmark_covariances, before['covs'])
 
 
 @pytest.mark.parametrize('kwargs,reason', [
