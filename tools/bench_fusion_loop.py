@@ -3,6 +3,7 @@
 
     python tools/bench_fusion_loop.py [--scenarios paper_two_robots,four_robots,eight_robots]
                                       [--particles 100] [--fusion covariance_intersection]
+                                      [--quick]
 
 For each scenario, one recorded run through run_scenario; prints one line per scenario:
 
@@ -19,6 +20,9 @@ peak resident set size (the launcher's sampled VmHWM, in the run's run.yaml).
 load_average is the machine's 1-minute load when the run ended (other work slows it).
 
 The load test of the reliability issue: --scenarios eight_robots --particles 500.
+--quick runs paper_two_robots alone with 20 particles (the same lines; CI runs it so that
+the benchmark cannot rot, and asserts no timing). The ROS domain is ROS_DOMAIN_ID's (42 if
+unset).
 """
 import argparse
 import os
@@ -32,16 +36,25 @@ import yaml
 from fastslam_bag.bag_io import read_messages
 from fastslam_bringup.launcher import executable
 
+FULL = {'scenarios': 'paper_two_robots,four_robots,eight_robots', 'particles': 100}
+QUICK = {'scenarios': 'paper_two_robots', 'particles': 20}
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--scenarios', default='paper_two_robots,four_robots,eight_robots')
-    parser.add_argument('--particles', type=int, default=100)
+    parser.add_argument('--scenarios', default=None,
+                        help='comma-separated (default paper_two_robots,four_robots,eight_robots)')
+    parser.add_argument('--particles', type=int, default=None, help='per robot (default 100)')
     parser.add_argument('--fusion', default='covariance_intersection')
     parser.add_argument('--keep', metavar='DIR',
                         help='keep each run (bag, logs) in DIR/<scenario> instead of discarding it')
+    parser.add_argument('--quick', action='store_true',
+                        help='paper_two_robots only, 20 particles (unless given): a check that '
+                             'it runs, not a measurement')
     args = parser.parse_args()
+    quick = QUICK if args.quick else FULL
+    args.scenarios = args.scenarios or quick['scenarios']
+    args.particles = args.particles or quick['particles']
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
     with tempfile.TemporaryDirectory() as work:

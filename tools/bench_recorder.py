@@ -2,7 +2,7 @@
 
     source setup_env.bash
     PYTHONPATH=ros2_ws/src/fastslam_bag:$PYTHONPATH python tools/bench_recorder.py \
-        [--messages 20000] [--topics 10] [--rate-hz 0]
+        [--messages 20000] [--topics 10] [--rate-hz 0] [--domain-id N] [--quick]
 
 Starts the recorder on its own ROS domain (localhost discovery) and publishes messages
 from this process (reliable, keep last 1000, as a run's publishers), as fast as rclpy can
@@ -14,6 +14,10 @@ it with SIGINT and reads the bag back. Prints per payload:
 - CPU rate: recorded / the recorder's CPU time from all matched to idle, the pace if it
   had a core to itself (on a loaded machine the wall rate is lower; far lower, and the
   recorder waited for DDS).
+
+--quick records 500 messages per payload (the same lines; CI runs it so that the benchmark
+cannot rot, and asserts no timing). The ROS domain is --domain-id, by default a random one
+in 100-200.
 """
 import argparse
 import os
@@ -35,6 +39,8 @@ from rosgraph_msgs.msg import Clock
 
 from fastslam_bag.bag_io import read_messages
 
+MESSAGES = 20000  # per payload
+QUICK_MESSAGES = 500
 # payload name: (type name, message)
 PAYLOADS = {
     'Clock (12 B)': ('rosgraph_msgs/msg/Clock', Clock()),
@@ -96,12 +102,21 @@ def bench(payload, msgtype, message, args, workdir, env):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--messages', type=int, default=20000, help='per payload')
+    parser.add_argument('--messages', type=int, default=None,
+                        help='per payload (default 20000; --quick: 500)')
     parser.add_argument('--topics', type=int, default=10, help='topics to spread them on')
     parser.add_argument('--rate-hz', type=float, default=0.0,
                         help='messages per second in total; 0: as fast as possible')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS domain of the recorder and this process (default: random '
+                             'in 100-200)')
+    parser.add_argument('--quick', action='store_true',
+                        help='500 messages per payload: a check that it runs, not a measurement')
     args = parser.parse_args()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(100, 200)),
+    if args.messages is None:
+        args.messages = QUICK_MESSAGES if args.quick else MESSAGES
+    domain_id = random.randint(100, 200) if args.domain_id is None else args.domain_id
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     os.environ.update(env)  # this process publishes on the same domain
     rclpy.init()

@@ -1,0 +1,68 @@
+"""Every benchmark runs in its quick mode, exits 0 and prints its figure lines (so that none
+can rot); no timing is asserted, only what the lines say about behaviour."""
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+TOOLS = Path(__file__).resolve().parents[1] / 'tools'
+NUMBER = r'-?\d+(\.\d+)?'
+CORE_LINES = [
+    *(rf'fastslam_core N={n} landmarks=24 ms_per_step={NUMBER} speedup_vs_reference={NUMBER}'
+      for n in (10, 100, 1000, 10000)),
+    rf'fastslam_core N=10000 peak_memory_mb={NUMBER} \(tracemalloc, 500 steps, \d+ landmarks mapped\)',
+    *(rf'fastslam_core_growth_with_N N={a}->{b} cost_ratio={NUMBER} exponent={NUMBER}'
+      for a, b in ((10, 100), (100, 1000), (1000, 10000))),
+    rf'fastslam_core_report_config N=1000 landmarks=24 ms_per_step={NUMBER} resampled_steps=\d+',
+    *(rf'fastslam_core_growth_with_map N=1000 landmarks={count} observations_per_step={NUMBER} '
+      rf'ms_per_step={NUMBER} mean_ms_per_step={NUMBER} resampled_steps=\d+ '
+      rf'ms_per_resample={NUMBER}' for count in (24, 96, 384)),
+    *(rf'fastslam_core_growth_with_density N=1000 landmarks={count} '
+      rf'observations_per_step={NUMBER} ms_per_step={NUMBER} mean_ms_per_step={NUMBER} '
+      rf'resampled_steps=\d+' for count in (24, 96, 384)),
+]
+FUSION_LOOP_LINES = [
+    rf'fusion_loop scenario=paper_two_robots robots=2 particles=20 steps_per_s={NUMBER} '
+    rf'round_trip_ms_median={NUMBER} round_trip_ms_p99={NUMBER} steps_missed=0 '
+    rf'load_average={NUMBER}',  # a synchronous run: no robot misses a step
+    rf'peak_memory_mb( \w+={NUMBER}){{5}}',
+]
+RECORDER_LINES = [
+    rf'{re.escape(payload)} +published 500 at +{NUMBER}/s: recorded 500 \(0 lost\), '
+    rf'wall rate +{NUMBER}/s, CPU rate +{NUMBER}/s'
+    for payload in ('Clock (12 B)', 'Odometry (~700 B)', 'PoseArray (100 poses, ~5.6 kB)')]
+# (arguments besides --quick, the figure lines in order, timeout [s])
+BENCHMARKS = {
+    'bench_fastslam_core.py': ([], CORE_LINES, 600),
+    'bench_fusion_loop.py': ([], FUSION_LOOP_LINES, 300),
+    'bench_recorder.py': (['--domain-id', '{ROS_DOMAIN_ID}'], RECORDER_LINES, 300),
+}
+# bench_fastslam_core's map-size section feeds landmark ids 100000.. to a core that rejects
+# ids above max_landmark_id (65535): the rewrite of the core on main fixes the benchmark.
+KNOWN_CRASH = {'bench_fastslam_core.py': 'landmark_id_out_of_range'}
+
+
+def test_every_benchmark_is_run_here():
+    assert set(BENCHMARKS) == {path.name for path in TOOLS.glob('bench_*.py')}
+
+
+@pytest.mark.parametrize('script', sorted(BENCHMARKS))
+def test_benchmark_runs_in_quick_mode_and_prints_its_figures(script, ros_env):
+    arguments, patterns, timeout_s = BENCHMARKS[script]
+    arguments = [argument.format(**ros_env) for argument in arguments]
+    result = subprocess.run([sys.executable, str(TOOLS / script), '--quick', *arguments],
+                            env=ros_env, capture_output=True, text=True, timeout=timeout_s)
+    lines = result.stdout.splitlines()
+    if result.returncode != 0 and KNOWN_CRASH.get(script, '\0') in result.stderr:
+        # The lines printed before the crash are as they must be.
+        printed = [p for p in patterns if any(re.fullmatch(p, line) for line in lines)]
+        assert printed == patterns[:len(printed)] and printed, result.stdout
+        pytest.xfail(f'{script} crashes after {len(printed)} of its {len(patterns)} figure '
+                     f'lines, fixed by the FastSLAM core rewrite on main: '
+                     f'{result.stderr.strip().splitlines()[-1]}')
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-3000:]
+    figures = iter(lines)
+    for pattern in patterns:  # each line, in this order, others allowed in between
+        assert any(re.fullmatch(pattern, line) for line in figures), (pattern, result.stdout)
