@@ -30,8 +30,8 @@ FUZZER = Path(__file__).resolve().parent / 'input_fuzzer.py'
 ROBOTS = ('robot1', 'robot2')
 STEPS = 500
 PER_TOPIC = 10000
-# 40 s to step 400, 1,250 messages per second from the fuzzer: here it kept to its schedule
-# at this cap and at 25 Hz (where the run, loaded by the garbage, made 11 steps/s).
+# 40 s to step 400, 1,250 messages per second from the fuzzer, a pace it keeps to
+# (docs/reliability.md).
 RATE_HZ = 10.0
 # Odometry jumps of the garbage exceed these; the scenario's controls are below 0.1 m and
 # 0.07 rad per step.

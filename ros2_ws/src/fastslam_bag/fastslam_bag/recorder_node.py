@@ -319,8 +319,8 @@ def main(args=None) -> int:
     After the first signal the messages already received are taken (:meth:`BagRecorder.drain`;
     a second signal cuts this short), then the bag is closed whatever happened.
     """
-    # The EventsExecutor took 3 to 6 times the messages per second of the
-    # SingleThreadedExecutor on raw subscriptions here.
+    # The EventsExecutor: several times the messages per second of the default executor on
+    # raw subscriptions (docs/nodes.md).
     return run_node(BagRecorder, args, prog=NODE_NAME, description=__doc__,
                     expected_errors=(RecorderConfigError, BagError), error_status=1,
                     ack_timeout_s=0.0,

@@ -2,7 +2,7 @@
 
     ros2 run fastslam_robot fastslam_node --ros-args -r __ns:=/robot1 -p num_particles:=100
 
-Topics (relative, so the namespace places the robot; QoS in README):
+Topics (relative, so the namespace places the robot; QoS in docs/nodes.md):
   in   odom (nav_msgs/Odometry), landmark_observations (fastslam_msgs/LandmarkObservationArray),
        <fused_topic> (fastslam_msgs/LandmarkEstimateArray, from the landmark broker)
   out  pose (geometry_msgs/PoseWithCovarianceStamped), path (nav_msgs/Path),

@@ -2,7 +2,7 @@
 
     ros2 run fastslam_sim world_simulator --ros-args -p scenario:=paper_two_robots
 
-Topics, per robot under its namespace (/robot1/...), QoS in README:
+Topics, per robot under its namespace (/robot1/...), QoS in docs/nodes.md:
   odom (nav_msgs/Odometry, integrated from the commanded controls),
   landmark_observations (fastslam_msgs/LandmarkObservationArray),
   ground_truth (geometry_msgs/PoseStamped)

@@ -5,7 +5,7 @@
   ros__parameters:
     # mean (the report: average of means and of covariances) | inverse_covariance (information
     # weighted, with channel-filter bookkeeping so returned information is not counted twice) |
-    # covariance_intersection (consistent whatever the correlation between robots). README compares them.
+    # covariance_intersection (consistent whatever the correlation between robots). docs/fusion.md compares them.
     strategy: "covariance_intersection"
     # Estimates stamped older than this [s] are rejected; a robot silent this long is stale and
     # left out of fusion until it reports again. Runs use simulated time (use_sim_time: true).

@@ -2,7 +2,7 @@
 
     ros2 run landmark_broker landmark_broker --ros-args -p strategy:=covariance_intersection
 
-Topics (QoS in README):
+Topics (QoS in docs/nodes.md):
   in   <estimates_topic> (fastslam_msgs/LandmarkEstimateArray, one per robot step, source = robot)
   out  <fused_topic> (fastslam_msgs/LandmarkEstimateArray, reliable, transient local: the whole
        current fused map, so a robot that joins late or restarts gets it at once),

@@ -34,7 +34,7 @@ Strategies
 
 How each strategy treats information a robot already got back from the broker
 ----------------------------------------------------------------------------------
-(Text for the README.) After each fusion the broker assumes that every contributing
+(As docs/fusion.md says it.) After each fusion the broker assumes that every contributing
 robot adopted the fused estimate (by replacing its particles' EKFs with it, or by an
 information update) before its next report.
 
