@@ -52,19 +52,18 @@ from builtin_interfaces.msg import Time
 from fastslam_msgs.msg import (LandmarkEstimate, LandmarkEstimateArray, LandmarkObservation,
                                LandmarkObservationArray, RobotStatus)
 from fastslam_bag.bag_io import read_messages
+from fastslam_util.conversions import stamp_to_seconds
 from fastslam_util.input_feeder import FEEDER_PARAMETERS
+from fastslam_util.qos import reliable_keep_last
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy
 from std_msgs.msg import Header
 
-STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+STREAM_QOS = reliable_keep_last(1000)
 # Transient local as the broker's map (robots ask for it), but deep: a reliable writer
 # of depth 1 overwrites samples its readers have not acknowledged yet.
-FUSED_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                       history=HistoryPolicy.KEEP_LAST)
+FUSED_QOS = reliable_keep_last(1000, DurabilityPolicy.TRANSIENT_LOCAL)
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
 FUSED_TOPIC = '/fleet/fused_landmarks'
 # Subscribers each garbage topic needs before sending: its node(s) and the recorder (and
@@ -145,7 +144,7 @@ def stamp(seconds):
 def recorded_steps(bag, robot):
     """``[(stamp [s], odometry pose (x, y, th))]`` of a robot, indexed by step, from a run."""
     def seconds(header):
-        return header.stamp.sec + header.stamp.nanosec * 1e-9
+        return stamp_to_seconds(header.stamp)
     poses, stamps = {}, {}
     for topic, _, _, m in read_messages(bag, [f'/{robot}/odom',
                                               f'/{robot}/landmark_observations']):

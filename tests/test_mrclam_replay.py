@@ -21,6 +21,7 @@ from fastslam_bag import bag_io
 from fastslam_bringup import evaluation
 from fastslam_bringup.launcher import executable
 from fastslam_mrclam import import_mrclam
+from fastslam_util.conversions import stamp_to_nanoseconds, yaw_of
 
 pytestmark = pytest.mark.skipif(
     not DATASET7.is_dir(), reason=f'MRCLAM Dataset 7 not found at {DATASET7} (shared/datasets '
@@ -37,12 +38,8 @@ RMSE_FRACTION_OF_DEAD_RECKONING = 0.8
 ABSOLUTE_RMSE_BOUND_M = {'robot3': 0.6, 'robot4': 1.3}
 
 
-def _yaw(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 def stamp_ns(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return stamp_to_nanoseconds(msg.header.stamp)
 
 
 def pose_errors(run_bag):
@@ -63,7 +60,7 @@ def pose_errors(run_bag):
         elif kind == 'ground_truth':
             pose = msg.pose
             truth.setdefault(robot, []).append(
-                (stamp, (pose.position.x, pose.position.y, _yaw(pose.orientation))))
+                (stamp, (pose.position.x, pose.position.y, yaw_of(pose.orientation))))
         elif kind == 'landmark_observations':
             stamps.setdefault(robot, []).append(stamp)
         else:

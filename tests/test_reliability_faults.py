@@ -34,6 +34,7 @@ import pytest
 import yaml
 from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path
 from fastslam_bringup.launcher import Launcher, executable
+from fastslam_util.conversions import stamp_to_seconds
 from landmark_broker.broker_node import PARAMETERS as BROKER_PARAMETERS
 from run_helpers import loopback_udp_only, messages
 
@@ -121,7 +122,7 @@ def broker_fault(tmp_path_factory, module_ros_env):
 
 
 def stamp_s(msg):
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return stamp_to_seconds(msg.header.stamp)
 
 
 def robot_statuses(run, robot):

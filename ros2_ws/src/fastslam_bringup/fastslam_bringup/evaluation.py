@@ -5,7 +5,8 @@ estimated poses at every step, the error of every landmark of the true map after
 step and the final map. :func:`summarize` turns it into the JSON-ready summary;
 :func:`save_series` / :func:`load_series` keep the series next to it (``series.npz``) for
 the sweep report. Apart from reading the bag (fastslam_bag.bag_io, ROS-free) it needs
-numpy, PyYAML for run.yaml, and the shared rules (fastslam_util.rules, ROS-free).
+numpy, PyYAML for run.yaml, and fastslam_util (its rules, and the stamp and orientation
+readers of its conversions, which import the standard message classes).
 
 Matching
 --------
@@ -71,6 +72,7 @@ import numpy as np
 import yaml
 
 from fastslam_bag import bag_io
+from fastslam_util.conversions import stamp_to_nanoseconds, yaw_of
 from fastslam_util.rules import wrap_angle
 
 POSE_NEES_BOUND_95 = 7.814727903251178  # chi-square 95 % quantile, 3 dof
@@ -146,18 +148,8 @@ def _bag_error(bag_path, err):
     return EvaluationError(f'{bag_path}: corrupt bag: {type(err).__name__}: {err}')
 
 
-def _stamp_ns(header):
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-
-
-def _yaw(orientation):
-    """Yaw [rad] of a quaternion message."""
-    q = orientation
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 def _pose_xyyaw(pose):
-    return (pose.position.x, pose.position.y, _yaw(pose.orientation))
+    return (pose.position.x, pose.position.y, yaw_of(pose.orientation))
 
 
 def _estimates(msg):
@@ -456,7 +448,7 @@ def read_run(bag_path):
         if robot_topic is None or ROBOT_TOPIC_TYPES[robot_topic.group(2)] != msgtype:
             continue  # e.g. /landmarks/ground_truth, which looks like a robot's
         robot, kind = robot_topic.groups()
-        stamp = _stamp_ns(msg.header)
+        stamp = stamp_to_nanoseconds(msg.header.stamp)
         if kind == 'ground_truth':
             truth.setdefault(robot, []).append((stamp, _pose_xyyaw(msg.pose)))
         elif kind == 'pose':

@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 from conftest import MRCLAM_DATASET7 as DATASET7  # noqa: F401 (the tests' import of it)
+from fastslam_util.conversions import stamp_to_nanoseconds, yaw_of  # noqa: F401 (yaw_of: tests)
 from rosbags.highlevel import AnyReader
 
 HEADER = ['# UTIAS Multi-Robot Cooperative Localization and Mapping Dataset',
@@ -92,9 +93,4 @@ def read_bag(bag):
 
 
 def stamp_ns(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
-def yaw_of(orientation):
-    q = orientation
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return stamp_to_nanoseconds(msg.header.stamp)
