@@ -72,13 +72,22 @@ install_python_packages() {
 }
 
 build_workspace() {
-    local stamp="$ws/install/.fastslam-src.sha256" wanted
+    local stamp="$ws/install/.fastslam-src.sha256" files_stamp="$ws/install/.fastslam-files.sha256"
+    local wanted files
     # Every source file of the workspace, by content, decides whether to rebuild.
     wanted=$(cd "$ws" && find src -type f ! -path '*/__pycache__/*' ! -name '*.pyc' -print0 | sort -z \
         | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
     if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$wanted" ]; then
         say "ros2_ws is up to date"
         return
+    fi
+    # colcon installs over what an earlier build left: a module or package that moved or
+    # went away would stay importable from there. When the set of files changed, start clean.
+    files=$(cd "$ws" && find src -type f ! -path '*/__pycache__/*' ! -name '*.pyc' | sort \
+        | sha256sum | cut -d' ' -f1)
+    if [ -d "$ws/install" ] && { [ ! -f "$files_stamp" ] || [ "$(cat "$files_stamp")" != "$files" ]; }; then
+        say "source files added, moved or removed: rebuilding ros2_ws from scratch"
+        rm -rf "$ws/build" "$ws/install"
     fi
     say "colcon build of ros2_ws"
     # shellcheck disable=SC1091
@@ -89,6 +98,7 @@ build_workspace() {
         --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF) >"$build_log" 2>&1 \
         || { tail -40 "$build_log" >&2; die "colcon build failed, see $build_log"; }
     echo "$wanted" >"$stamp"
+    echo "$files" >"$files_stamp"
 }
 
 check_prerequisites
