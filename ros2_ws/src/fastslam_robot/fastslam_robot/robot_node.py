@@ -78,7 +78,7 @@ def _parameter_table(defaults: FastSlamConfig):
          descriptor('Map capacity; more landmarks are rejected', integer_range=(1, 1000000))),
         ('max_landmark_id', defaults.max_landmark_id,
          descriptor('Observed or fused landmark ids above this are rejected',
-                     integer_range=(0, 2**63 - 1))),
+                    integer_range=(0, 2**63 - 1))),
         ('max_observation_range_m', defaults.max_observation_range_m,
          descriptor('Observations farther than this [m] are rejected', float_range=(0.0, 1e6))),
         ('max_step_distance_m', defaults.max_step_distance_m,
@@ -90,7 +90,7 @@ def _parameter_table(defaults: FastSlamConfig):
             'rejected (not checked while a simulated clock has not started)',
             float_range=(0.0, 1e9))),
         ('seed', 0, descriptor('Seed of the particle filter\'s random generator',
-                                integer_range=(0, 2**31 - 1))),
+                               integer_range=(0, 2**31 - 1))),
         ('initial_pose_from_odometry', True, descriptor(
             'Start the particles at the first odometry pose (odometry starts in the map frame)')),
         ('initial_pose', [0.0, 0.0, 0.0], descriptor(
@@ -100,7 +100,7 @@ def _parameter_table(defaults: FastSlamConfig):
          descriptor('Send landmark estimates to the broker and apply fused ones')),
         ('fusion_mode', defaults.external_estimate_mode,
          descriptor('How fused estimates enter the particles: replace (the report) or '
-                     'information_update')),
+                    'information_update')),
         ('wait_for_fusion', False, descriptor(
             'Synchronous runs: finish a step only after the broker answered it')),
         ('fusion_wait_timeout_s', 2.0, descriptor(
