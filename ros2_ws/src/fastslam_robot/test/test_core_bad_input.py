@@ -4,6 +4,7 @@ import copy
 import numpy as np
 import pytest
 
+from fastslam_robot.core.config import EXTERNAL_ESTIMATE_MODES
 from fastslam_robot.core import (FastSlam, FastSlamConfig, InvalidControlError,
                                  InvalidEstimateError, InvalidInputError,
                                  InvalidObservationError, Observations)
@@ -35,7 +36,7 @@ def snapshot(slam):
     return {
         'poses': slam.poses.copy(), 'weights': slam.weights,
         'means': slam.landmark_means.copy(), 'covs': slam.landmark_covariances.copy(),
-        'seen': slam.landmark_seen.copy(), 'ids': slam.landmark_ids.copy(),
+        'error': slam.error_covariance, 'ids': slam.landmark_ids.copy(),
         'estimates': slam.landmark_estimates(),
         'rng': slam._rng.bit_generator.state,
     }
@@ -44,7 +45,7 @@ def snapshot(slam):
 def assert_unchanged(slam, before):
     after = snapshot(slam)
     assert after['rng'] == before['rng']  # not even a random draw was consumed
-    for key in ('poses', 'weights', 'means', 'covs', 'seen', 'ids'):
+    for key in ('poses', 'weights', 'means', 'covs', 'error', 'ids'):
         np.testing.assert_array_equal(after[key], before[key])
     np.testing.assert_array_equal(after['estimates'].observation_counts,
                                   before['estimates'].observation_counts)
@@ -176,7 +177,7 @@ BAD_ESTIMATES = {
 
 
 @pytest.mark.parametrize('case', BAD_ESTIMATES)
-@pytest.mark.parametrize('mode', ['replace', 'information_update'])
+@pytest.mark.parametrize('mode', EXTERNAL_ESTIMATE_MODES)
 def test_bad_external_estimate_raises_its_reason_and_changes_nothing(slam, case, mode):
     slam.apply_external_estimate(4, (5.0, 5.0), np.eye(2))  # fill the map
     landmark_id, mean, cov = BAD_ESTIMATES[case]
@@ -223,7 +224,7 @@ def test_landmark_ids_beyond_int64_are_out_of_range(slam):
     assert error.value.reason == 'landmark_id_out_of_range'
 
 
-@pytest.mark.parametrize('mode', ['replace', 'information_update'])
+@pytest.mark.parametrize('mode', EXTERNAL_ESTIMATE_MODES)
 def test_random_garbage_never_makes_an_estimate_non_finite(mode):
     rng = np.random.default_rng(0)
     values = [0.0, 1.0, -2.0, 1e-12, 1e-6, 1e9, 1e12, 1e150, 1e300, 1.7e308, np.nan, np.inf]

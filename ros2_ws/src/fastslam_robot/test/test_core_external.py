@@ -2,14 +2,16 @@
 import numpy as np
 import pytest
 
-from fastslam_robot.core import FastSlam, FastSlamConfig, Observations
+from fastslam_robot.core import (ConfigError, FastSlam, FastSlamConfig, InvalidEstimateError,
+                                 Observations)
+from fastslam_robot.core.config import EXTERNAL_ESTIMATE_MODES
 from fastslam_robot.core.models import novel_information
 
 
-def spread_slam():
+def spread_slam(**fields):
     """Particles with different poses, hence different landmark means and covariances."""
     config = FastSlamConfig(num_particles=12, motion_noise=((0.02, 0.0), (0.0, 0.02)),
-                            resampling='ess', ess_threshold=0.01)
+                            resampling='ess', ess_threshold=0.01, **fields)
     slam = FastSlam(config, np.random.default_rng(21), initial_pose=(0.0, 0.0, 0.2))
     slam.step((0.3, 0.1), Observations(ids=[4, 9], xy=[[2.0, 0.5], [1.5, -1.0]]))
     slam.step((0.3, 0.1), Observations(ids=[4, 9], xy=[[1.7, 0.4], [1.3, -1.2]]))
@@ -38,7 +40,7 @@ def test_replace_sets_every_particle_to_the_external_estimate():
 def test_information_update_adds_the_other_robots_information_to_each_particle():
     slam = spread_slam()
     weights = slam.weights
-    own = slam.landmark_estimates([9])
+    own = slam.particle_landmark_estimates([9])  # the information update's own estimate
     own_info = np.linalg.inv(own.covariances[0])
     # Another robot's independent information about landmark 9: a Gaussian likelihood.
     other_info = np.linalg.inv(np.array([[0.004, -0.001], [-0.001, 0.006]]))
@@ -63,12 +65,15 @@ def test_information_update_adds_the_other_robots_information_to_each_particle()
     assert (np.linalg.norm(new_offsets, axis=1) <= np.linalg.norm(offsets, axis=1) + 1e-12).all()
     np.testing.assert_array_equal(slam.weights, weights)
     np.testing.assert_array_equal(slam.landmark_estimates([9]).observation_counts, [2])
+    error_covariance = slam.error_covariance
+    slam.apply_external_estimate(9, external_mean, external_cov, mode='information_update')
+    np.testing.assert_array_equal(slam.error_covariance, error_covariance)  # not counted
 
 
 def test_information_update_with_no_novel_information_changes_nothing():
     slam = spread_slam()
     means, covs = particle_state(slam, 4)
-    own = slam.landmark_estimates([4])
+    own = slam.particle_landmark_estimates([4])
     slam.apply_external_estimate(4, own.means[0], own.covariances[0], mode='information_update')
     new_means, new_covs = particle_state(slam, 4)
     np.testing.assert_allclose(new_means, means, atol=1e-12)
@@ -112,7 +117,7 @@ def test_information_update_leaves_less_certain_directions_alone():
     np.testing.assert_allclose(means, np.tile([2.1, 0.0], (3, 1)), atol=1e-12)
 
 
-@pytest.mark.parametrize('mode', ['replace', 'information_update'])
+@pytest.mark.parametrize('mode', EXTERNAL_ESTIMATE_MODES)
 def test_a_landmark_the_robot_has_not_seen_is_initialised(mode):
     slam = spread_slam()  # a restarted node: nothing of landmark 30 in the particles
     weights = slam.weights
@@ -122,7 +127,8 @@ def test_a_landmark_the_robot_has_not_seen_is_initialised(mode):
     means, covs = particle_state(slam, 30)
     np.testing.assert_array_equal(means, np.tile(mean, (12, 1)))
     np.testing.assert_array_equal(covs, np.tile(cov, (12, 1, 1)))
-    assert slam.landmark_seen[:, 2].all()
+    np.testing.assert_array_equal(slam.error_covariance[7:9, 7:9], cov)
+    assert not slam.error_covariance[7:9, :7].any()  # independent of the rest
     assert slam.landmark_estimates([30]).observation_counts.tolist() == [0]
     np.testing.assert_array_equal(slam.weights, weights)
     # Seeing it afterwards is an EKF update of the external estimate, not a new landmark.
@@ -136,9 +142,57 @@ def test_a_landmark_the_robot_has_not_seen_is_initialised(mode):
 
 
 def test_default_mode_comes_from_the_config():
-    slam = spread_slam()
-    assert slam.config.external_estimate_mode == 'information_update'
+    slam = spread_slam(external_estimate_mode='information_update')
     means, _ = particle_state(slam, 4)
-    own = slam.landmark_estimates([4])
+    own = slam.particle_landmark_estimates([4])
     slam.apply_external_estimate(4, own.means[0], 0.5 * own.covariances[0])
     assert np.ptp(particle_state(slam, 4)[0], axis=0).min() > 0.0  # not replaced
+    assert FastSlamConfig().external_estimate_mode == 'joint_correction'
+
+
+def test_joint_correction_moves_pose_and_map_along_the_error_correlations():
+    slam = spread_slam()
+    poses, weights = slam.poses.copy(), slam.weights
+    landmark_means = slam.landmark_means.copy()
+    error = slam.error_covariance
+    own = slam.landmark_estimates([4, 9])
+    fused_means = own.means + [[0.05, -0.02], [-0.01, 0.03]]
+    fused_covs = 0.3 * own.covariances
+    slam.apply_external_estimates([4, 9], fused_means, fused_covs)
+    # delta = P[:, F] (P_FF + R)^-1 (m_ext - m_F), F the rows of landmarks 4 and 9
+    rows = [3, 4, 5, 6]
+    system = error[np.ix_(rows, rows)] + np.block([[fused_covs[0], np.zeros((2, 2))],
+                                                   [np.zeros((2, 2)), fused_covs[1]]])
+    delta = error[:, rows] @ np.linalg.solve(system, (fused_means - own.means).ravel())
+    shifted = poses + delta[:3]
+    shifted[:, 2] = np.angle(np.exp(1j * shifted[:, 2]))
+    np.testing.assert_allclose(slam.poses, shifted, atol=1e-12)
+    np.testing.assert_allclose(slam.landmark_means, landmark_means + delta[3:].reshape(2, 2),
+                               atol=1e-12)
+    assert np.abs(delta[:3]).max() > 1e-4  # the pose moved, not only the landmarks
+    np.testing.assert_array_equal(slam.weights, weights)
+    np.testing.assert_array_equal(slam.error_covariance, error)  # own bound, not reduced
+    # The relative geometry of the particles is kept: one shift for all.
+    np.testing.assert_allclose(np.ptp(slam.poses[:, :2], axis=0), np.ptp(poses[:, :2], axis=0),
+                               atol=1e-12)
+
+
+def test_joint_correction_rejects_estimates_that_contradict_the_map():
+    slam = spread_slam()
+    before = (slam.poses.copy(), slam.landmark_means.copy(), slam.error_covariance)
+    own = slam.landmark_estimates([4, 9])
+    with pytest.raises(InvalidEstimateError) as error:
+        slam.apply_external_estimates([4, 9, 30], [*(own.means + 50.0), (1.0, 1.0)],
+                                      [np.eye(2) * 1e-4] * 3)
+    assert error.value.reason == 'estimates_inconsistent'
+    np.testing.assert_array_equal(slam.poses, before[0])
+    np.testing.assert_array_equal(slam.landmark_means, before[1])
+    assert slam.num_landmarks == 2  # landmark 30 was not added either
+
+
+def test_joint_correction_needs_the_error_model():
+    with pytest.raises(ConfigError):
+        FastSlamConfig(reported_covariance='particles').validate()
+    slam = spread_slam(reported_covariance='particles', external_estimate_mode='replace')
+    with pytest.raises(ValueError):
+        slam.apply_external_estimate(4, (1.0, 1.0), np.eye(2), mode='joint_correction')

@@ -122,7 +122,7 @@ def particles_that_disagree(seed=6):
 
 def test_resampled_particles_own_their_arrays():
     slam = particles_that_disagree()
-    before = (slam.poses, slam.landmark_means, slam.landmark_covariances, slam.landmark_seen)
+    before = (slam.poses, slam.landmark_means, slam.landmark_covariances)
     weights = slam.weights
     assert weights.max() > 0.25  # resampling will duplicate the best particle
     slam.resample()
@@ -130,7 +130,7 @@ def test_resampled_particles_own_their_arrays():
     duplicates = [(i, j) for i, j in itertools.combinations(range(8), 2)
                   if (poses[i] == poses[j]).all()]
     assert duplicates
-    after = (slam.poses, slam.landmark_means, slam.landmark_covariances, slam.landmark_seen)
+    after = (slam.poses, slam.landmark_means, slam.landmark_covariances)
     for old, new in zip(before, after):
         assert not np.shares_memory(old, new)
         for i, j in itertools.combinations(range(8), 2):

@@ -29,7 +29,7 @@ import fastslam_robot.core as core
 for module in pkgutil.iter_modules(core.__path__):
     importlib.import_module('fastslam_robot.core.' + module.name)
 added = {name.split('.')[0] for name in set(sys.modules) - before}
-foreign = added - set(sys.stdlib_module_names) - {'numpy', 'fastslam_robot'}
+foreign = added - set(sys.stdlib_module_names) - {'numpy', 'fastslam_robot', 'fastslam_util'}
 assert not foreign, foreign
 from fastslam_robot.core import (FastSlamConfig, FastSlam, Observations, StepResult,
                                  InvalidInputError)

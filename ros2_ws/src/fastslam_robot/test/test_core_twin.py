@@ -11,15 +11,16 @@ TOLERANCE = 1e-9
 # Landmark ids are arbitrary labels; positions [m] on a field the robot drives through.
 LANDMARKS = {7 * i + 3 if i % 5 else 1000 + i: (2.0 * (i // 4), -3.0 + 2.0 * (i % 4))
              for i in range(24)}
-TRUE_R = np.diag([1e-4, 4e-5])
-TRUE_Q = np.diag([0.01, 0.01])
+TRUE_R = np.array([[1e-4, 2e-5], [2e-5, 4e-5]])  # correlated, so the Cholesky's l21 != 0
+FILTER_R = ((2e-4, 6e-5), (6e-5, 1e-4))
 
 
 def simulated_steps(seed, steps):
     """Controls and observations of a robot weaving along the field.
 
-    Some observations carry their own anisotropic covariance, and some steps observe a
-    landmark twice.
+    Some observations carry their own anisotropic, correlated covariance, some steps
+    observe a landmark twice, and every third step's motion comes as three controls (as
+    odometry at a higher rate than observations).
     """
     rng = np.random.default_rng(seed)
     ids = np.array(list(LANDMARKS))
@@ -27,9 +28,11 @@ def simulated_steps(seed, steps):
     pose = np.array([-1.0, 0.0, 0.0])
     for t in range(steps):
         control = np.array([0.1, 0.04 * np.cos(t / 15.0)])
-        v1, v2 = rng.multivariate_normal(np.zeros(2), TRUE_R)
-        pose = pose + [(control[0] + v1) * np.cos(pose[2]), (control[0] + v1) * np.sin(pose[2]),
-                       control[1] + v2]
+        controls = [control / 3.0] * 3 if t % 3 == 2 else [control]
+        for part in controls:
+            v1, v2 = rng.multivariate_normal(np.zeros(2), TRUE_R / len(controls))
+            pose = pose + [(part[0] + v1) * np.cos(pose[2]), (part[0] + v1) * np.sin(pose[2]),
+                           part[1] + v2]
         c, s = np.cos(pose[2]), np.sin(pose[2])
         offset = positions - pose[:2]
         body = np.stack([c * offset[:, 0] + s * offset[:, 1],
@@ -40,23 +43,43 @@ def simulated_steps(seed, steps):
             seen_ids = np.append(seen_ids, seen_ids[0])
             seen_xy = np.vstack([seen_xy, seen_xy[0]])
         count = len(seen_ids)
-        covariances = np.tile(TRUE_Q, (count, 1, 1))
+        covariances = np.tile(np.diag([0.01, 0.01]), (count, 1, 1))
         has_covariance = rng.random(count) < 0.3
         for k in np.flatnonzero(has_covariance):
             a = rng.uniform(0.005, 0.03, size=2)
             rho = rng.uniform(-0.5, 0.5) * np.sqrt(a[0] * a[1])
             covariances[k] = [[a[0], rho], [rho, a[1]]]
         noisy = np.array([rng.multivariate_normal(z, q) for z, q in zip(seen_xy, covariances)])
-        yield control, Observations(ids=seen_ids, xy=noisy.reshape(count, 2),
-                                    covariances=covariances, has_covariance=has_covariance)
+        if t == 50 and count:  # a misread label: landmark 0's id at another's place
+            noisy[0] += (1.5, -1.0)
+        yield controls, Observations(ids=seen_ids, xy=noisy.reshape(count, 2),
+                                     covariances=covariances, has_covariance=has_covariance)
 
 
 CONFIGS = {
     'defaults': FastSlamConfig(),
+    'fastslam2': FastSlamConfig(proposal='fastslam2'),
     'report': FastSlamConfig.as_in_report(),
-    'ess_multinomial_plain_update': FastSlamConfig(resampler='multinomial', joseph_form=False),
-    'every_step_systematic_linear_joseph': FastSlamConfig(resampling='every_step',
-                                                          log_weights=False),
+    'fastslam1_particles_information_update': FastSlamConfig(
+        reported_covariance='particles', external_estimate_mode='information_update'),
+    'fastslam2_particles_multinomial_plain_linear': FastSlamConfig(
+        proposal='fastslam2', reported_covariance='particles',
+        external_estimate_mode='information_update', resampler='multinomial',
+        joseph_form=False, log_weights=False),
+    'fastslam2_every_step_replace': FastSlamConfig(
+        proposal='fastslam2', resampling='every_step', external_estimate_mode='replace'),
+    'fastslam1_gate': FastSlamConfig(outlier_gate_probability=0.999),
+    'fastslam2_gate_particles': FastSlamConfig(
+        proposal='fastslam2', outlier_gate_probability=0.999, reported_covariance='particles',
+        external_estimate_mode='replace'),
+    # R(u) growing with the motion, and a tight gate that its recovery reopens.
+    'fastslam1_motion_scaled_gate_recovery': FastSlamConfig(
+        motion_noise_per_m=(2e-3, 1e-3), motion_noise_per_rad=(1e-3, 2e-2),
+        outlier_gate_probability=0.7, outlier_gate_recovery=2),
+    'fastslam2_motion_scaled_gate_recovery': FastSlamConfig(
+        proposal='fastslam2', motion_noise_per_m=(2e-3, 1e-3),
+        motion_noise_per_rad=(1e-3, 2e-2), outlier_gate_probability=0.7,
+        outlier_gate_recovery=2),
 }
 
 
@@ -65,68 +88,87 @@ def assert_same_state(fast, slow):
     heading_gap = np.angle(np.exp(1j * (fast.poses[:, 2] - slow.poses[:, 2])))
     np.testing.assert_allclose(heading_gap, 0.0, rtol=0, atol=TOLERANCE)
     np.testing.assert_allclose(fast.weights, slow.weights, rtol=0, atol=TOLERANCE)
-    means, covs, seen = slow.landmark_arrays(fast.landmark_ids.tolist())
-    np.testing.assert_array_equal(fast.landmark_seen, seen)
+    ids = fast.landmark_ids.tolist()
+    means, covs = slow.landmark_arrays(ids)
     np.testing.assert_allclose(fast.landmark_means, means, rtol=0, atol=TOLERANCE)
     np.testing.assert_allclose(fast.landmark_covariances, covs, rtol=0, atol=TOLERANCE)
+    fast_mean, fast_cov = fast.pose_estimate()
+    slow_mean, slow_cov = slow.pose_estimate()
+    np.testing.assert_allclose(fast_mean, slow_mean, rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(fast_cov, slow_cov, rtol=0, atol=TOLERANCE)
+    reported, twin = fast.landmark_estimates(ids), slow.landmark_estimates(ids)
+    np.testing.assert_allclose(reported.means, twin.means, rtol=0, atol=TOLERANCE)
+    np.testing.assert_allclose(reported.covariances, twin.covariances, rtol=0, atol=TOLERANCE)
+    np.testing.assert_array_equal(reported.observation_counts, twin.observation_counts)
+    moments = fast.particle_landmark_estimates(ids)
+    for k, landmark_id in enumerate(ids):
+        mean, cov = slow._landmark_moments(landmark_id)
+        np.testing.assert_allclose(moments.means[k], mean, rtol=0, atol=TOLERANCE)
+        np.testing.assert_allclose(moments.covariances[k], cov, rtol=0, atol=TOLERANCE)
+    if slow.error is not None:
+        order = [slow.error.order.index(i) for i in ids]
+        rows = np.r_[0:3, [3 + 2 * j + k for j in order for k in (0, 1)]]
+        np.testing.assert_allclose(fast.error_covariance, slow.error.covariance[np.ix_(rows, rows)],
+                                   rtol=0, atol=TOLERANCE)
+
+
+def external_estimates(slam, t):
+    """Fused-looking estimates, some more and some less certain than the robot's own."""
+    ids = slam.landmark_ids[:3]
+    own = slam.landmark_estimates(ids)
+    eigenvalues, eigenvectors = np.linalg.eigh(own.covariances[1])
+    skewed = eigenvectors @ np.diag(eigenvalues * [0.5, 3.0]) @ eigenvectors.T
+    return ([int(ids[0]), int(ids[1]), 555 + t],
+            [own.means[0] + 0.02, own.means[1] - 0.01, (20.0, 1.0)],
+            [0.5 * own.covariances[0], skewed, np.diag([0.04, 0.09])])
 
 
 @pytest.mark.parametrize('name', CONFIGS)
 def test_fast_filter_equals_slow_twin(name):
-    config = dataclasses.replace(CONFIGS[name], num_particles=25,
-                                 motion_noise=((2e-4, 0.0), (0.0, 1e-4)))
+    config = dataclasses.replace(CONFIGS[name], num_particles=20, motion_noise=FILTER_R)
     fast = FastSlam(config, np.random.default_rng(11), initial_pose=(-1.0, 0.0, 0.0))
     slow = ReferenceFastSlam(config, np.random.default_rng(11), initial_pose=(-1.0, 0.0, 0.0))
-    resampled_steps = 0
-    for t, (control, observations) in enumerate(simulated_steps(seed=3, steps=120)):
-        fast_result = fast.step(control, observations)
-        slow_result = slow.step(control, observations)
+    resampled_steps, gated, ungated = 0, 0, 0
+    for t, (controls, observations) in enumerate(simulated_steps(seed=3, steps=90)):
+        for control in controls[:-1]:
+            fast.predict(control)
+            slow.predict(control)
+        fast_result = fast.step(controls[-1], observations)
+        slow_result = slow.step(controls[-1], observations)
         assert fast_result.resampled == slow_result.resampled
         assert fast_result.new_landmarks == slow_result.new_landmarks
         assert fast_result.updated_landmarks == slow_result.updated_landmarks
+        assert fast_result.gated_landmarks == slow_result.gated_landmarks
+        assert fast_result.ungated_landmarks == slow_result.ungated_landmarks
         assert not fast_result.degenerate_weights_recovered
         assert fast_result.effective_sample_size == pytest.approx(
             slow_result.effective_sample_size, rel=1e-9)
         resampled_steps += fast_result.resampled
-        if t == 60:  # a fused estimate more certain than the robot, one less certain along y
-            own = fast.landmark_estimates(fast.landmark_ids[:2])
-            fast.apply_external_estimate(int(own.ids[0]), own.means[0] + 0.02,
-                                         0.5 * own.covariances[0], mode='information_update')
-            slow.apply_external_estimate(int(own.ids[0]), own.means[0] + 0.02,
-                                         0.5 * own.covariances[0], mode='information_update')
-            eigenvalues, eigenvectors = np.linalg.eigh(own.covariances[1])
-            skewed = eigenvectors @ np.diag(eigenvalues * [0.5, 3.0]) @ eigenvectors.T
-            for slam in (fast, slow):
-                slam.apply_external_estimate(int(own.ids[1]), own.means[1] - 0.01, skewed,
-                                             mode='information_update')
-                slam.apply_external_estimate(555, (20.0, 1.0), np.diag([0.04, 0.09]))
-        if t == 90:
-            for slam in (fast, slow):
-                slam.apply_external_estimate(int(fast.landmark_ids[3]), (3.0, -1.0),
-                                             [[0.02, 0.001], [0.001, 0.03]], mode='replace')
+        gated += len(fast_result.gated_landmarks)
+        ungated += len(fast_result.ungated_landmarks)
+        if t in (40, 70):
+            estimates = external_estimates(fast, t)
+            fast.apply_external_estimates(*estimates)
+            slow.apply_external_estimates(*estimates)
         if t % 10 == 0:
             assert_same_state(fast, slow)
     assert_same_state(fast, slow)
     assert 0 < resampled_steps
     assert fast.num_landmarks > 10
-
-    fast_mean, fast_cov = fast.pose_estimate()
-    slow_mean, slow_cov = slow.pose_estimate()
-    np.testing.assert_allclose(fast_mean, slow_mean, rtol=0, atol=TOLERANCE)
-    np.testing.assert_allclose(fast_cov, slow_cov, rtol=0, atol=TOLERANCE)
-    estimates = fast.landmark_estimates()
-    reference = slow.landmark_estimates(estimates.ids.tolist())
-    np.testing.assert_allclose(estimates.means, reference.means, rtol=0, atol=TOLERANCE)
-    np.testing.assert_allclose(estimates.covariances, reference.covariances, rtol=0,
-                               atol=TOLERANCE)
-    np.testing.assert_array_equal(estimates.observation_counts, reference.observation_counts)
+    assert gated >= 1 if config.outlier_gate_probability else gated == 0
+    assert ungated >= 1 if config.outlier_gate_recovery else ungated == 0
 
 
 def test_the_twin_consumes_the_same_random_stream():
-    config = FastSlamConfig(num_particles=8, resampling='every_step', resampler='multinomial')
-    fast_rng, slow_rng = np.random.default_rng(5), np.random.default_rng(5)
-    fast, slow = FastSlam(config, fast_rng), ReferenceFastSlam(config, slow_rng)
-    for control, observations in simulated_steps(seed=1, steps=5):
-        fast.step(control, observations)
-        slow.step(control, observations)
-    assert fast_rng.random() == slow_rng.random()
+    for proposal in ('fastslam1', 'fastslam2'):
+        config = FastSlamConfig(num_particles=8, resampling='every_step', resampler='multinomial',
+                                proposal=proposal)
+        fast_rng, slow_rng = np.random.default_rng(5), np.random.default_rng(5)
+        fast, slow = FastSlam(config, fast_rng), ReferenceFastSlam(config, slow_rng)
+        for controls, observations in simulated_steps(seed=1, steps=6):
+            for control in controls[:-1]:
+                fast.predict(control)
+                slow.predict(control)
+            fast.step(controls[-1], observations)
+            slow.step(controls[-1], observations)
+        assert fast_rng.random() == slow_rng.random()

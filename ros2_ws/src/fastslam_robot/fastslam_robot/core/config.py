@@ -7,14 +7,22 @@ import numpy as np
 from .errors import ConfigError
 from .models import covariance_problem
 
+PROPOSALS = ('fastslam1', 'fastslam2')
+REPORTED_COVARIANCES = ('particles', 'error_model')
 RESAMPLING_POLICIES = ('ess', 'every_step')
 RESAMPLERS = ('systematic', 'multinomial')
-EXTERNAL_ESTIMATE_MODES = ('replace', 'information_update')
+EXTERNAL_ESTIMATE_MODES = ('replace', 'information_update', 'joint_correction')
+# Fields the FastSLAM node sets from parameters of the same name.
+NODE_PARAMETER_FIELDS = (
+    'num_particles', 'proposal', 'reported_covariance', 'new_landmark_weight', 'resampling',
+    'ess_threshold', 'resampler', 'log_weights', 'joseph_form', 'outlier_gate_probability',
+    'outlier_gate_recovery', 'max_landmarks', 'max_landmark_id', 'max_observation_range_m',
+    'max_step_distance_m', 'max_step_rotation_rad')
 
 
 @dataclasses.dataclass(frozen=True)
 class FastSlamConfig:
-    """Parameters of one robot's FastSLAM 1.0 filter.
+    """Parameters of one robot's FastSLAM filter.
 
     The defaults are chosen for the running system; :meth:`as_in_report` gives the
     report's exact algorithm. Each option that departs from the report keeps the report's
@@ -24,9 +32,28 @@ class FastSlamConfig:
     ----------
     num_particles : int
         Number of particles ``N``.
+    proposal : {'fastslam1', 'fastslam2'}
+        ``'fastslam1'`` (default) samples poses from the motion model (the report);
+        ``'fastslam2'`` from the motion model conditioned on the step's observations (see
+        :mod:`fastslam_robot.core.fastslam`), which keeps more particles alive for the same
+        ``N`` and is more accurate, at about twice the cost per step.
+    reported_covariance : {'particles', 'error_model'}
+        What :meth:`~fastslam_robot.core.fastslam.FastSlam.pose_estimate` and
+        ``landmark_estimates`` report as covariance: the moments over the particles (the
+        report), or (default) the linearised error covariance of the estimate
+        (:mod:`fastslam_robot.core.error_model`), which stays honest when resampling has
+        made the particles share one past.
     motion_noise : tuple of tuple of float, shape (2, 2)
         ``R``, covariance of ``(v1 [m], v2 [rad])`` added to the control (eqs. 1-3);
-        symmetric positive semidefinite (zero noise is allowed).
+        symmetric positive semidefinite (zero noise is allowed); the noise of a control
+        that does not move the robot, with the two terms below.
+    motion_noise_per_m : tuple of float, shape (2,)
+        Variances ``(m^2, rad^2)`` added to ``R``'s diagonal per metre of ``|d|``: odometry
+        drifts with the distance driven, not with the number of controls. Default zero.
+    motion_noise_per_rad : tuple of float, shape (2,)
+        Variances ``(m^2, rad^2)`` added to ``R``'s diagonal per radian of ``|dth|`` (a
+        robot's heading error grows with how far it turns). Default zero. So each control
+        ``u`` gets ``R(u) = R + diag(per_m) |d| + diag(per_rad) |dth|``.
     observation_noise : tuple of tuple of float, shape (2, 2)
         ``Q`` [m^2], covariance of an observation in the robot frame (eqs. 4-5);
         symmetric positive definite. An observation that carries its own covariance
@@ -53,10 +80,22 @@ class FastSlamConfig:
     joseph_form : bool
         Covariance update ``(I-KH) S (I-KH)^T + K Q K^T`` (default), which stays positive
         semidefinite under rounding; False uses the report's ``(I-KH) S``.
-    external_estimate_mode : {'replace', 'information_update'}
-        Default mode of :meth:`FastSlam.apply_external_estimate`. ``'replace'`` is the
-        report's; ``'information_update'`` (default) keeps each particle's own
-        conditioning on its path.
+    external_estimate_mode : {'replace', 'information_update', 'joint_correction'}
+        Default mode of :meth:`FastSlam.apply_external_estimates`. ``'replace'`` is the
+        report's; ``'information_update'`` adds the novel information to each particle's
+        landmark EKF; ``'joint_correction'`` (default; needs ``reported_covariance=
+        'error_model'``) corrects the pose and the whole map by the novel information,
+        along the error model's correlations.
+    outlier_gate_probability : float
+        In ``[0, 1)``. An observation of a mapped landmark whose innovation lies beyond this
+        quantile of the chi-square distribution (2 dof) under the reported covariances
+        (pose, landmark and noise) is left out of the update (``gated_landmarks``): a
+        misread label or a reflection. 0 (default) gates nothing.
+    outlier_gate_recovery : int
+        After this many observations in a row were left out by the gate, the next ones are
+        taken without it until one falls inside: a filter that has lost lock (its own error
+        beyond its covariance) takes the map again instead of gating it for good. 0
+        (default) never.
     max_landmarks : int
         Upper bound on the map size; a new landmark beyond it is rejected (``map_full``).
         Memory: 49 bytes per particle per landmark slot (twice that while resampling).
@@ -73,7 +112,11 @@ class FastSlamConfig:
     """
 
     num_particles: int = 100
+    proposal: str = 'fastslam1'
+    reported_covariance: str = 'error_model'
     motion_noise: tuple = ((0.01, 0.0), (0.0, 0.0003))
+    motion_noise_per_m: tuple = (0.0, 0.0)
+    motion_noise_per_rad: tuple = (0.0, 0.0)
     observation_noise: tuple = ((0.01, 0.0), (0.0, 0.01))
     new_landmark_weight: float = 1.0
     resampling: str = 'ess'
@@ -81,7 +124,9 @@ class FastSlamConfig:
     resampler: str = 'systematic'
     log_weights: bool = True
     joseph_form: bool = True
-    external_estimate_mode: str = 'information_update'
+    external_estimate_mode: str = 'joint_correction'
+    outlier_gate_probability: float = 0.0
+    outlier_gate_recovery: int = 0
     max_landmarks: int = 1024
     max_landmark_id: int = 65535
     max_observation_range_m: float = 10.0
@@ -89,11 +134,41 @@ class FastSlamConfig:
     max_step_rotation_rad: float = math.pi
 
     @classmethod
+    def from_node_parameters(cls, parameters):
+        """The configuration the FastSLAM node builds from its parameters.
+
+        Parameters
+        ----------
+        parameters : mapping of str to value
+            Node parameters (``config/fastslam_robot.yaml``): the fields of the same name,
+            ``motion_noise`` and ``observation_noise`` as row-major 4-lists, the
+            ``motion_noise_per_*`` as 2-lists, and
+            ``fusion_mode`` for ``external_estimate_mode``. Others are ignored; missing ones
+            keep their defaults.
+
+        Returns
+        -------
+        FastSlamConfig
+            Not yet validated.
+        """
+        fields = {name: parameters[name] for name in NODE_PARAMETER_FIELDS if name in parameters}
+        for name in ('motion_noise', 'observation_noise'):
+            if name in parameters:
+                fields[name] = tuple(map(tuple, np.reshape(parameters[name], (2, 2))))
+        for name in ('motion_noise_per_m', 'motion_noise_per_rad'):
+            if name in parameters:
+                fields[name] = tuple(float(v) for v in parameters[name])
+        if 'fusion_mode' in parameters:
+            fields['external_estimate_mode'] = parameters['fusion_mode']
+        return cls(**fields)
+
+    @classmethod
     def as_in_report(cls, **overrides):
         """Configuration of the report's exact algorithm.
 
-        Resampling every step, multinomial resampler, linear weights, ``(I-KH) S``
-        covariance update, external estimates replacing the particles' own.
+        FastSLAM 1.0 reporting the particles' moments, resampling every step,
+        multinomial resampler, linear weights, ``(I-KH) S`` covariance update, external
+        estimates replacing the particles' own, no outlier gate, a constant ``R``.
 
         Parameters
         ----------
@@ -104,8 +179,11 @@ class FastSlamConfig:
         -------
         FastSlamConfig
         """
-        report = dict(resampling='every_step', resampler='multinomial', log_weights=False,
-                      joseph_form=False, external_estimate_mode='replace')
+        report = dict(proposal='fastslam1', reported_covariance='particles',
+                      resampling='every_step', resampler='multinomial', log_weights=False,
+                      joseph_form=False, external_estimate_mode='replace',
+                      outlier_gate_probability=0.0, outlier_gate_recovery=0,
+                      motion_noise_per_m=(0.0, 0.0), motion_noise_per_rad=(0.0, 0.0))
         report.update(overrides)
         return cls(**report)
 
@@ -132,10 +210,25 @@ class FastSlamConfig:
             problem = covariance_problem(matrix, positive_definite)
             if problem is not None:
                 raise ConfigError(name, problem)
+        for name in ('motion_noise_per_m', 'motion_noise_per_rad'):
+            terms = np.asarray(getattr(self, name), dtype=float)
+            if terms.shape != (2,) or not (np.isfinite(terms).all() and (terms >= 0.0).all()):
+                raise ConfigError(name, f'must be two finite variances >= 0, got '
+                                        f'{getattr(self, name)!r}')
+        _require_int(self, 'outlier_gate_recovery', 0)
         _require_positive(self, 'new_landmark_weight')
         _require_choice(self, 'resampling', RESAMPLING_POLICIES)
         _require_choice(self, 'resampler', RESAMPLERS)
         _require_choice(self, 'external_estimate_mode', EXTERNAL_ESTIMATE_MODES)
+        _require_choice(self, 'proposal', PROPOSALS)
+        _require_choice(self, 'reported_covariance', REPORTED_COVARIANCES)
+        if (self.external_estimate_mode == 'joint_correction'
+                and self.reported_covariance != 'error_model'):
+            raise ConfigError('external_estimate_mode',
+                              "'joint_correction' needs reported_covariance='error_model'")
+        gate = self.outlier_gate_probability
+        if not (isinstance(gate, (int, float, np.integer, np.floating)) and 0.0 <= gate < 1.0):
+            raise ConfigError('outlier_gate_probability', f'must be in [0, 1), got {gate!r}')
         if not 0.0 < self.ess_threshold <= 1.0:
             raise ConfigError('ess_threshold', f'must be in (0, 1], got {self.ess_threshold}')
         for name in ('max_observation_range_m', 'max_step_distance_m', 'max_step_rotation_rad'):

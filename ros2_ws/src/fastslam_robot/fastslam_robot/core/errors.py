@@ -20,30 +20,17 @@ reason                              raised when
                                     is not ``(2, 2)``
 ``estimate_non_finite``             an external mean is NaN or infinite
 ``estimate_out_of_range``           an external mean coordinate exceeds ``1e9`` m
+``estimates_inconsistent``          external estimates contradict the map (joint correction)
 ``covariance_non_finite``           a covariance (observation or external) has NaN/inf
-``covariance_out_of_range``         a variance exceeds ``1e12`` m^2
+``covariance_out_of_range``         an eigenvalue above ``1e12`` or below ``1e-12`` m^2
 ``covariance_not_symmetric``        a covariance differs from its transpose
-``covariance_not_positive_definite`` a covariance is not positive definite
+``covariance_not_positive_definite`` not positive definite, or conditioned beyond ``1e12``
+                                    (the shared rule, :mod:`fastslam_util.rules`)
 ``map_full``                        a new landmark would exceed ``max_landmarks``
 ``initial_pose_invalid``            the initial pose is not three finite numbers
 =================================== ==================================================
 """
-
-
-class InvalidInputError(ValueError):
-    """Input rejected by the core; the filter state is unchanged.
-
-    Parameters
-    ----------
-    reason : str
-        Machine-readable kind of rejection (see the module docstring).
-    message : str
-        Human-readable detail.
-    """
-
-    def __init__(self, reason: str, message: str):
-        super().__init__(f'{reason}: {message}')
-        self.reason = reason
+from fastslam_util.errors import ConfigError, InvalidInputError  # noqa: F401 (re-exported)
 
 
 class InvalidControlError(InvalidInputError):
@@ -56,19 +43,3 @@ class InvalidObservationError(InvalidInputError):
 
 class InvalidEstimateError(InvalidInputError):
     """An external landmark estimate (mean, covariance, id) that cannot be applied."""
-
-
-class ConfigError(ValueError):
-    """A :class:`~fastslam_robot.core.config.FastSlamConfig` field with an invalid value.
-
-    Parameters
-    ----------
-    field : str
-        Name of the offending configuration field.
-    message : str
-        Human-readable detail.
-    """
-
-    def __init__(self, field: str, message: str):
-        super().__init__(f'{field}: {message}')
-        self.field = field

@@ -1,22 +1,53 @@
-"""Vectorised FastSLAM 1.0 (report, Algorithm 1) with known data association.
+"""Vectorised FastSLAM 1.0 (report, Algorithm 1) and 2.0 with known data association.
 
 The particle set is a structure of arrays: poses ``(N, 3)``, weights ``(N,)``, landmark
-means ``(N, M, 2)``, covariances ``(N, M, 2, 2)`` and a ``seen`` mask ``(N, M)``, where
-landmark ids map to slots ``0..M-1`` in the order they first appear. A step touches only
-the slots of the landmarks observed in it (gather, update, scatter), so its cost is
-O(N K) for K observations; resampling copies the maps, O(N M).
+means ``(N, M, 2)`` and covariances ``(N, M, 2, 2)``, where landmark ids map to slots
+``0..M-1`` in the order they first appear. Every particle holds every slot in use: all
+particles see a landmark for the first time in the same update, so a slot is either new
+in an update or mapped by all of them. A step touches only the slots of the landmarks
+observed in it (gather, update, scatter), so its cost is O(N K) for K observations;
+resampling copies the maps, O(N M).
 
 Because the observation Jacobian ``H = Rot(th)^T`` is a rotation, the EKF update is done
 in the world frame: with the measured landmark position ``m = p + Rot(th) z`` and the
 rotated noise ``Q_w = H^T Q H``, the innovation ``H^T (z - z_hat) = m - mu``, the
 innovation covariance ``H^T S H = Sigma + Q_w`` and the gain ``K H = Sigma (Sigma +
 Q_w)^-1`` give exactly the updates of Algorithm 1 (and the same likelihood, since
-rotations keep Mahalanobis distances and determinants). All 2x2 algebra is written out
-by components.
+rotations keep Mahalanobis distances and determinants). The landmark update's 2x2
+algebra is written out by components.
+
+Proposals
+---------
+``fastslam1`` (the report): ``predict`` samples each pose from the motion model; an
+observation weighs a particle by ``N(z; z_hat, H Sigma H^T + Q)``.
+
+``fastslam2`` (Montemerlo et al., IJCAI 2003; Thrun, Burgard and Fox, Probabilistic
+Robotics, table 13.3): ``predict`` moves each particle's pose Gaussian, mean through the
+motion model and covariance ``Sigma_x <- F Sigma_x F^T + V R V^T`` (its Jacobians at that
+mean), without sampling. ``update`` conditions each particle's Gaussian on the step's
+observations of mapped landmarks, all linearised at the predicted mean and at the
+particle's landmark estimates: in the world frame the innovation is ``nu = mu_p + Rot z -
+m``, its pose Jacobian ``G = [[-1, 0, m_y - mu_y], [0, -1, -(m_x - mu_x)]]``, its covariance
+``S = G Sigma_x G^T + Sigma_m + Q_w`` (stacked over the observations), and
+``K = Sigma_x G^T S^-1``, ``mu <- mu + K nu``, ``Sigma_x <- Sigma_x - K S K^T``. The pose is
+then drawn from that Gaussian (lower Cholesky factor, ``x = mu + L e``), the landmark EKFs
+are updated from it as in FastSLAM 1.0, and the particle is weighed by the marginal
+likelihood ``N(nu; 0, S)`` of the observations under the prediction. A pose read before
+an update (``poses``, ``pose_estimate``, resampling) is first drawn from the predicted
+Gaussian alone.
 
 Random draws, in this order, shared with :mod:`fastslam_robot.core.reference`:
-``predict`` draws ``rng.standard_normal((N, 2))``; multinomial resampling draws
-``rng.random(N)``, systematic resampling one ``rng.random()``.
+``fastslam1``: ``predict`` draws ``rng.standard_normal((N, 2))``; ``fastslam2``: every
+draw of the pending poses (in ``update``, or on first reading) draws
+``rng.standard_normal((N, 3))``; multinomial resampling draws ``rng.random(N)``,
+systematic resampling one ``rng.random()``.
+
+Reported uncertainty
+--------------------
+``reported_covariance='particles'`` reports the moments over the particles (the
+report); ``'error_model'`` (default) the linearised error covariance of
+:mod:`fastslam_robot.core.error_model`, which the particle set's diversity cannot keep.
+Means are always the particles' weighted means.
 """
 import dataclasses
 import math
@@ -24,10 +55,11 @@ import math
 import numpy as np
 
 from .config import EXTERNAL_ESTIMATE_MODES, FastSlamConfig
+from .error_model import ErrorModel
 from .errors import (InvalidControlError, InvalidEstimateError, InvalidInputError,
                      InvalidObservationError)
 from .models import (MAX_ABS_COORDINATE_M, covariance_problem, lower_cholesky_2x2,
-                     novel_information, wrap_angle)
+                     lower_cholesky_3x3, novel_information, wrap_angle)
 from .resampling import effective_sample_size, RESAMPLER_FUNCTIONS
 
 INITIAL_LANDMARK_CAPACITY = 16
@@ -135,11 +167,18 @@ class UpdateResult:
         Observed ids that were not in the map before this update (initialised).
     updated_landmarks : tuple of int
         Observed ids already in the map (EKF-updated), in order of first appearance.
+    gated_landmarks : tuple of int
+        Ids of observations left out as outliers (``outlier_gate_probability``), one
+        entry per observation left out.
+    ungated_landmarks : tuple of int
+        Ids of observations beyond the gate taken anyway (``outlier_gate_recovery``).
     """
 
     degenerate_weights_recovered: bool
     new_landmarks: tuple
     updated_landmarks: tuple
+    gated_landmarks: tuple = ()
+    ungated_landmarks: tuple = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,6 +197,8 @@ class StepResult:
         See :class:`UpdateResult`.
     updated_landmarks : tuple of int
         See :class:`UpdateResult`.
+    gated_landmarks, ungated_landmarks : tuple of int
+        See :class:`UpdateResult`.
     """
 
     effective_sample_size: float
@@ -165,11 +206,13 @@ class StepResult:
     degenerate_weights_recovered: bool
     new_landmarks: tuple
     updated_landmarks: tuple
+    gated_landmarks: tuple = ()
+    ungated_landmarks: tuple = ()
 
 
 @dataclasses.dataclass(frozen=True)
 class LandmarkEstimates:
-    """Moment-matched landmark estimates of the particle set.
+    """Landmark estimates of the filter, as the robot reports them.
 
     Attributes
     ----------
@@ -177,7 +220,8 @@ class LandmarkEstimates:
     means : numpy.ndarray, shape (M, 2)
         Weighted mean of the particles' means [m], world frame.
     covariances : numpy.ndarray, shape (M, 2, 2)
-        Weighted mean of the particles' covariances plus the spread of their means [m^2].
+        [m^2]: the error model's (``reported_covariance='error_model'``), or the weighted
+        mean of the particles' covariances plus the spread of their means (``'particles'``).
     observation_counts : numpy.ndarray of int64, shape (M,)
         Times this robot observed each landmark (external estimates do not count).
     """
@@ -189,7 +233,7 @@ class LandmarkEstimates:
 
 
 class FastSlam:
-    """FastSLAM 1.0 particle filter of one robot.
+    """FastSLAM particle filter of one robot (1.0 or 2.0, ``config.proposal``).
 
     Parameters
     ----------
@@ -221,23 +265,40 @@ class FastSlam:
         self._config = config
         self._rng = rng
         self._resampler = RESAMPLER_FUNCTIONS[config.resampler]
-        self._motion_factor = lower_cholesky_2x2(config.motion_noise)  # L L^T = R
+        (r00, r01), (r10, r11) = np.asarray(config.motion_noise, dtype=float).tolist()
+        self._motion_noise = (r00, 0.5 * (r01 + r10), r11)  # R's (00, 01, 11) entries
+        self._motion_factor = lower_cholesky_2x2(*self._motion_noise)  # L L^T = R
+        # R(u) = R + diag(per_m) |d| + diag(per_rad) |dth|, or None: R for every control.
+        scaled = tuple(map(float, (*config.motion_noise_per_m, *config.motion_noise_per_rad)))
+        self._motion_noise_terms = scaled if any(scaled) else None
         q = np.asarray(config.observation_noise, dtype=float)
-        self._default_noise = (q[0, 0], 0.5 * (q[0, 1] + q[1, 0]), q[1, 1])
+        self._default_noise = np.array([q[0, 0], 0.5 * (q[0, 1] + q[1, 0]), q[1, 1]])
+        self._default_isotropic = self._default_noise[1] == 0.0 and q[0, 0] == q[1, 1]
         self._log_p0 = math.log(config.new_landmark_weight)
+        self._fastslam2 = config.proposal == 'fastslam2'
+        self._gate = (-2.0 * math.log(1.0 - config.outlier_gate_probability)
+                      if config.outlier_gate_probability > 0.0 else None)  # chi-square, 2 dof
+        self._gated_in_row = 0  # observations the gate left out since one fell inside it
         self._poses = np.empty((n, 3))
         self._poses[:] = pose
         self._poses[:, 2] = wrap_angle(pose[2])
+        # fastslam2: the poses' predicted Gaussians, pending until drawn (None: none pending),
+        # component-major for speed: means (3, N), covariances (3, 3, N).
+        self._pending_means = None
+        self._pending_covs = None
         # Log-weights when config.log_weights, else linear weights; normalised after updates.
         self._weight_values = np.empty(n)
         self._set_uniform_weights()
         capacity = min(INITIAL_LANDMARK_CAPACITY, config.max_landmarks)
         self._means = np.zeros((n, capacity, 2))
         self._covs = np.zeros((n, capacity, 2, 2))
-        self._seen = np.zeros((n, capacity), dtype=bool)
         self._slot_ids = np.zeros(capacity, dtype=np.int64)
         self._observation_counts = np.zeros(capacity, dtype=np.int64)
         self._slot_of = {}
+        self._error = (ErrorModel(self._poses[0], capacity)
+                       if config.reported_covariance == 'error_model' else None)
+        self._moments = None  # (mean, covariance) of the particle poses, until they change
+        self._applied_fused_counts = {}  # landmark id -> fused observation count applied
         self._start_step_summary()
 
     # -- state -------------------------------------------------------------------------
@@ -259,7 +320,11 @@ class FastSlam:
 
     @property
     def poses(self):
-        """numpy.ndarray, shape (N, 3): read-only view of the particle poses ``(x, y, th)``."""
+        """numpy.ndarray, shape (N, 3): read-only view of the particle poses ``(x, y, th)``.
+
+        With ``fastslam2``, pending predicted poses are drawn first (module docstring).
+        """
+        self._draw_pending_poses()
         return _read_only(self._poses)
 
     @property
@@ -298,11 +363,15 @@ class FastSlam:
         return _read_only(self._covs[:, :self.num_landmarks])
 
     @property
-    def landmark_seen(self):
-        """numpy.ndarray of bool, shape (N, M): read-only view of the ``seen`` mask."""
-        return _read_only(self._seen[:, :self.num_landmarks])
+    def error_covariance(self):
+        """numpy.ndarray or None: the error model's joint covariance over ``(pose, map)``.
 
-    # -- Algorithm 1 -------------------------------------------------------------------
+        Shape ``(3 + 2 M, 3 + 2 M)`` in the slot order of :attr:`landmark_ids` (a copy);
+        None with ``reported_covariance='particles'``.
+        """
+        return None if self._error is None else self._error.covariance
+
+    # -- the algorithm -----------------------------------------------------------------
 
     def step(self, control, observations: Observations) -> StepResult:
         """One filter step: predict, update, resample per the configured policy.
@@ -333,7 +402,7 @@ class FastSlam:
         return self.resample_if_needed()
 
     def predict(self, control):
-        """Sample every particle's pose from the motion model (eqs. 1-3).
+        """Move every particle's pose by the motion model (eqs. 1-3, module docstring).
 
         Parameters
         ----------
@@ -350,11 +419,14 @@ class FastSlam:
     def update(self, observations: Observations) -> UpdateResult:
         """Weight the particles and update their landmark EKFs with one observation set.
 
-        A landmark a particle has not seen is initialised from the inverse observation
-        model with covariance ``H^-1 Q H^-T`` and factor ``p0``; a seen one gets an EKF
-        update and the factor ``N(z; z_hat, H Sigma H^T + Q)``. Factors of several
+        A landmark not in the map is initialised from the inverse observation model with
+        covariance ``H^-1 Q H^-T`` and factor ``p0``; a mapped one gets an EKF update and
+        the factor of the configured proposal (module docstring). Factors of several
         observations multiply. Weights are normalised afterwards; if none survives they
-        are reset to uniform.
+        are reset to uniform. With ``outlier_gate_probability``, an observation of a mapped
+        landmark whose innovation is beyond that chi-square quantile under the reported
+        covariances is left out (``gated_landmarks``), unless ``outlier_gate_recovery``
+        observations in a row were.
 
         Parameters
         ----------
@@ -404,7 +476,9 @@ class FastSlam:
         result = StepResult(effective_sample_size=ess, resampled=resampled,
                             degenerate_weights_recovered=self._step_recovered,
                             new_landmarks=tuple(self._step_new_landmarks),
-                            updated_landmarks=tuple(self._step_updated_landmarks))
+                            updated_landmarks=tuple(self._step_updated_landmarks),
+                            gated_landmarks=tuple(self._step_gated_landmarks),
+                            ungated_landmarks=tuple(self._step_ungated_landmarks))
         self._start_step_summary()
         return result
 
@@ -413,12 +487,13 @@ class FastSlam:
 
         The new arrays are copies (fancy indexing), so no two particles share memory.
         """
+        self._draw_pending_poses()
         indices = self._resampler(self.weights, self._rng)
         self._poses = self._poses[indices]
         self._means = self._means[indices]
         self._covs = self._covs[indices]
-        self._seen = self._seen[indices]
         self._set_uniform_weights()
+        self._moments = None
 
     # -- estimates ---------------------------------------------------------------------
 
@@ -430,22 +505,19 @@ class FastSlam:
         mean : numpy.ndarray, shape (3,)
             ``(x [m], y [m], th [rad])``; ``th = atan2(sum w sin th, sum w cos th)``.
         covariance : numpy.ndarray, shape (3, 3)
-            ``sum w r r^T`` of the residuals ``r``, heading residual wrapped to
-            ``[-pi, pi)`` [m^2, m rad, rad^2].
+            [m^2, m rad, rad^2]: the error model's (``reported_covariance='error_model'``),
+            or ``sum w r r^T`` of the particles' residuals ``r``, heading residual wrapped
+            to ``[-pi, pi)`` (``'particles'``).
         """
-        w = self.weights
-        heading = math.atan2(w @ np.sin(self._poses[:, 2]), w @ np.cos(self._poses[:, 2]))
-        mean = np.array([w @ self._poses[:, 0], w @ self._poses[:, 1], heading])
-        residuals = self._poses - mean
-        residuals[:, 2] = wrap_angle(residuals[:, 2])
-        covariance = (residuals * w[:, None]).T @ residuals
-        return mean, 0.5 * (covariance + covariance.T)
+        mean, spread = self._pose_moments()
+        if self._error is not None:
+            return mean.copy(), self._error.pose_covariance()
+        return mean.copy(), spread.copy()
 
     def landmark_estimates(self, ids=None) -> LandmarkEstimates:
-        """Moment-matched landmark estimates over the particles that have seen each one.
+        """The filter's landmark estimates: particle means, reported covariances.
 
-        With weights renormalised over those particles: ``mean = sum w mu_k`` and
-        ``cov = sum w (Sigma_k + (mu_k - mean)(mu_k - mean)^T)``.
+        ``mean = sum w mu_k``; covariance as :class:`LandmarkEstimates` says.
 
         Parameters
         ----------
@@ -462,57 +534,118 @@ class FastSlam:
         KeyError
             If an asked id is not in the map.
         """
-        if ids is None:
-            slots = np.argsort(self._slot_ids[:self.num_landmarks], kind='stable')
-        else:
-            slots = np.array([self._slot_of[int(i)] for i in ids], dtype=np.intp)
-        w = self.weights[:, None] * np.take(self._seen, slots, axis=1)
-        w /= w.sum(axis=0)  # renormalise over the particles that have seen the landmark
-        means_k = np.take(self._means, slots, axis=1)
-        covs_k = np.take(self._covs, slots, axis=1)
-        mx, my = means_k[..., 0], means_k[..., 1]
-        mean_x, mean_y = (w * mx).sum(axis=0), (w * my).sum(axis=0)  # sum w mu_k
-        dx, dy = mx - mean_x, my - mean_y
-        cov_xx = (w * (covs_k[..., 0, 0] + dx * dx)).sum(axis=0)  # sum w (Sigma_k + d d^T)
-        cov_xy = (w * (covs_k[..., 0, 1] + dx * dy)).sum(axis=0)
-        cov_yy = (w * (covs_k[..., 1, 1] + dy * dy)).sum(axis=0)
-        means = np.stack([mean_x, mean_y], axis=-1)
-        covariances = np.stack([cov_xx, cov_xy, cov_xy, cov_yy], axis=-1).reshape(-1, 2, 2)
+        slots = self._slots_of(ids)
+        means, covariances = self._landmark_moments(slots)
+        if self._error is not None:
+            covariances = self._error.landmark_covariances(slots)
+        return LandmarkEstimates(ids=self._slot_ids[slots].copy(), means=means,
+                                 covariances=covariances,
+                                 observation_counts=self._observation_counts[slots].copy())
+
+    def particle_landmark_estimates(self, ids=None) -> LandmarkEstimates:
+        """Moment-matched landmark estimates over the particles, whatever is reported.
+
+        ``mean = sum w mu_k`` and ``cov = sum w (Sigma_k + (mu_k - mean)(mu_k - mean)^T)``.
+        Parameters and errors as :meth:`landmark_estimates`.
+        """
+        slots = self._slots_of(ids)
+        means, covariances = self._landmark_moments(slots)
         return LandmarkEstimates(ids=self._slot_ids[slots].copy(), means=means,
                                  covariances=covariances,
                                  observation_counts=self._observation_counts[slots].copy())
 
     # -- multi-robot -------------------------------------------------------------------
 
+    def apply_fused_map(self, landmark_ids, means, covariances, observation_counts):
+        """Apply a broker's fused estimates of the landmarks this robot contributed to.
+
+        ``joint_correction`` takes them all at once from every map: its correction is
+        recomputed from each. The other modes add information to the particles, so each
+        landmark is applied once per change of its fused observation count (a map sent
+        again, or a landmark whose fusion did not change, is not applied twice).
+
+        Parameters
+        ----------
+        landmark_ids : sequence of int, length L
+        means : array_like, shape (L, 2)
+        covariances : array_like, shape (L, 2, 2)
+        observation_counts : sequence of int, length L
+            The fused estimates' observation counts (summed over the contributors).
+
+        Returns
+        -------
+        int
+            Estimates applied.
+
+        Raises
+        ------
+        InvalidEstimateError
+            As :meth:`apply_external_estimates`, with the state unchanged; estimates
+            applied before the failing one (modes other than ``joint_correction``) stay.
+        """
+        if self._config.external_estimate_mode == 'joint_correction':
+            if len(landmark_ids):
+                self.apply_external_estimates(landmark_ids, means, covariances)
+            return len(landmark_ids)
+        applied = 0
+        for landmark_id, mean, cov, count in zip(landmark_ids, means, covariances,
+                                                 observation_counts):
+            if self._applied_fused_counts.get(int(landmark_id)) != count:
+                self.apply_external_estimate(landmark_id, mean, cov)
+                self._applied_fused_counts[int(landmark_id)] = count
+                applied += 1
+        return applied
+
     def apply_external_estimate(self, landmark_id, mean, cov, mode=None):
         """Apply an external (e.g. fused multi-robot) estimate of one landmark.
 
-        Weights are not changed. A particle that has not seen the landmark (e.g. after a
-        restart) is initialised from the external estimate in both modes.
+        :meth:`apply_external_estimates` with one estimate.
+        """
+        self.apply_external_estimates([landmark_id], [mean], [cov], mode)
+
+    def apply_external_estimates(self, landmark_ids, means, covariances, mode=None):
+        """Apply external (e.g. fused multi-robot) landmark estimates.
+
+        Weights are not changed. A landmark not in the map is initialised in every
+        particle from the external estimate, in every mode (and taken as independent of
+        the rest by the error model).
 
         ``'replace'`` (the report): every particle's mean and covariance of the landmark
         are set to the external estimate. This erases each particle's own conditioning
         on its path: all particles then agree on the landmark.
 
         ``'information_update'``: the external estimate is taken to hold this robot's own
-        moment-matched estimate plus other robots' independent information. The novel
-        information ``(dY, dy)`` (see :func:`~fastslam_robot.core.models.novel_information`:
-        ``dY = Y_ext - Y_own``, ``dy = Y_ext mu_ext - Y_own mu_own``, projected to a
-        positive semidefinite ``dY`` and ``dy`` in its range) is added to every particle's
-        own information form: ``Y_k' = Sigma_k^-1 + dY``, ``mu_k' = mu_k + Y_k'^-1 (dy -
-        dY mu_k)``. Each particle keeps its own offset (shrunk as Bayes says) while gaining
-        the others' information. When ``dY`` needs no projection, the same update applied
-        to the robot's own moment-matched estimate gives the external estimate exactly.
+        moment-matched estimate over the particles plus other robots' independent
+        information. The novel information ``(dY, dy)`` (see
+        :func:`~fastslam_robot.core.models.novel_information`: ``dY = Y_ext - Y_own``,
+        ``dy = Y_ext mu_ext - Y_own mu_own``, projected to a positive semidefinite ``dY``
+        and ``dy`` in its range) is added to every particle's own information form:
+        ``Y_k' = Sigma_k^-1 + dY``, ``mu_k' = mu_k + Y_k'^-1 (dy - dY mu_k)``.
+
+        ``'joint_correction'`` (default; needs ``reported_covariance='error_model'``): the
+        given estimates, taken as measurements of their landmarks with their own
+        covariances, correct the pose and the whole map at once along the error model's
+        correlations (:meth:`~fastslam_robot.core.error_model.ErrorModel.correction`): a
+        fused landmark says where it is, and the robot's pose and its other landmarks,
+        mapped from the same drifted path, move with it. Every particle's pose and landmark
+        means shift by the same amount, keeping the particles' relative geometry. The
+        error model is not reduced: the fused estimates hold the robot's own information,
+        in an unknown share, so the reported covariance stays the robot's own bound; and
+        the correction is recomputed from each new fused map, so that the estimate follows
+        it as it converges.
+
+        With the error model, ``replace`` makes the landmark's error independent of the
+        rest with the external covariance; ``information_update`` leaves it alone.
 
         Parameters
         ----------
-        landmark_id : int
-            Landmark id, >= 0; a new id is added to the map.
-        mean : array_like, shape (2,)
-            External mean [m], world frame.
-        cov : array_like, shape (2, 2)
-            External covariance [m^2], symmetric positive definite.
-        mode : {'replace', 'information_update'}, optional
+        landmark_ids : sequence of int, length L
+            Landmark ids, >= 0; new ids are added to the map.
+        means : array_like, shape (L, 2)
+            External means [m], world frame.
+        covariances : array_like, shape (L, 2, 2)
+            External covariances [m^2], symmetric positive definite.
+        mode : {'replace', 'information_update', 'joint_correction'}, optional
             Default: ``config.external_estimate_mode``.
 
         Raises
@@ -521,31 +654,59 @@ class FastSlam:
             ``landmark_id_not_integer``, ``landmark_id_negative``,
             ``landmark_id_out_of_range``, ``estimate_shape_invalid``,
             ``estimate_non_finite``, ``estimate_out_of_range``, ``covariance_*``,
-            ``map_full``; with the state unchanged.
+            ``map_full``, ``estimates_inconsistent`` (``joint_correction`` with estimates
+            that contradict the correlations of the robot's own map); with the state
+            unchanged.
         ValueError
-            If ``mode`` is not one of the two modes.
+            If ``mode`` is not one of the modes, or is ``joint_correction`` without the
+            error model.
         """
         mode = self._config.external_estimate_mode if mode is None else mode
         if mode not in EXTERNAL_ESTIMATE_MODES:
             raise ValueError(f'mode must be one of {EXTERNAL_ESTIMATE_MODES}, got {mode!r}')
-        landmark_id, mean, cov = self._checked_estimate(landmark_id, mean, cov)
-        if landmark_id not in self._slot_of and self.num_landmarks >= self._config.max_landmarks:
+        if mode == 'joint_correction' and self._error is None:
+            raise ValueError("mode 'joint_correction' needs reported_covariance='error_model'")
+        checked = [self._checked_estimate(*estimate)
+                   for estimate in zip(landmark_ids, means, covariances)]
+        new_ids = set(i for i, _, _ in checked) - self._slot_of.keys()
+        if self.num_landmarks + len(new_ids) > self._config.max_landmarks:
             raise InvalidEstimateError('map_full',
                                        f'max_landmarks={self._config.max_landmarks}')
-        slot = self._slot_for(landmark_id)
-        seen = self._seen[:, slot]
-        if mode == 'information_update' and seen.any():
-            own = self.landmark_estimates([landmark_id])
-            info_matrix, info_vector = novel_information(own.means[0], own.covariances[0],
-                                                         mean, cov)
-            self._add_information(slot, seen, info_matrix, info_vector)
-            unseen = ~seen
-            self._means[unseen, slot] = mean
-            self._covs[unseen, slot] = cov
-        else:
-            self._means[:, slot] = mean
-            self._covs[:, slot] = cov
-        self._seen[:, slot] = True
+        if mode == 'joint_correction':
+            mapped = [(self._slot_of[i], mean, cov) for i, mean, cov in checked
+                      if i in self._slot_of]
+            if mapped:
+                self._correct(mapped)
+        for landmark_id, mean, cov in checked:
+            slot = self._slot_of.get(landmark_id)
+            if slot is None:
+                slot = self._slot_for(landmark_id)
+                self._means[:, slot] = mean
+                self._covs[:, slot] = cov
+                if self._error is not None:
+                    self._error.add_landmark_estimate(cov)
+            elif mode == 'information_update':
+                own_mean, own_cov = self._landmark_moments(np.array([slot]))
+                info_matrix, info_vector = novel_information(own_mean[0], own_cov[0], mean, cov)
+                self._add_information(slot, info_matrix, info_vector)
+            elif mode == 'replace':
+                self._means[:, slot] = mean
+                self._covs[:, slot] = cov
+                if self._error is not None:
+                    self._error.replace_landmark(slot, cov)
+
+    def _correct(self, estimates):
+        """joint_correction by ``[(slot, mean, cov)]`` of mapped landmarks (distinct slots)."""
+        slots = np.array([slot for slot, _, _ in estimates], dtype=np.intp)
+        delta = self._error.correction(slots, self._landmark_moments(slots)[0],
+                                       np.array([mean for _, mean, _ in estimates]),
+                                       np.array([cov for _, _, cov in estimates]))
+        if delta is None or not np.isfinite(delta).all() or (
+                np.abs(delta) > MAX_ABS_COORDINATE_M).any():
+            raise InvalidEstimateError(
+                'estimates_inconsistent', f'landmarks {self._slot_ids[slots].tolist()} '
+                'contradict the map and its correlations')
+        self._shift(delta)
 
     def check_external_estimates(self, landmark_ids, means, covariances):
         """Raise if any of several external estimates is invalid, changing nothing.
@@ -600,6 +761,8 @@ class FastSlam:
         self._step_recovered = False
         self._step_new_landmarks = {}  # ids in order of appearance (dicts keep order)
         self._step_updated_landmarks = {}
+        self._step_gated_landmarks = []
+        self._step_ungated_landmarks = []
 
     def _set_uniform_weights(self):
         n = self._weight_values.shape[0]
@@ -622,40 +785,53 @@ class FastSlam:
         return distance, rotation
 
     def _checked_observations(self, observations):
-        """Validate an observation set; return ``(ids, xy, noise)``, noise ``(K, 3)``."""
+        """Validate an observation set; return ``(ids, xy, noise, isotropic)``.
+
+        ``noise`` (K, 3) holds ``(xx, xy, yy)`` of each observation's ``Q`` (robot frame);
+        ``isotropic``: every ``Q`` is a multiple of the identity.
+        """
         ids, xy = observations.ids, observations.xy
-        if (ids < 0).any():
-            raise InvalidObservationError('landmark_id_negative', f'ids {ids[ids < 0]}')
-        if (ids > self._config.max_landmark_id).any():
-            raise InvalidObservationError(
-                'landmark_id_out_of_range',
-                f'ids {ids[ids > self._config.max_landmark_id]} above max_landmark_id='
-                f'{self._config.max_landmark_id}')
-        if not np.isfinite(xy).all():
-            raise InvalidObservationError('observation_non_finite', 'xy has NaN or inf')
-        with np.errstate(over='ignore'):  # an overflow gives inf: too far
-            too_far = np.hypot(xy[:, 0], xy[:, 1]) > self._config.max_observation_range_m
-        if too_far.any():
-            raise InvalidObservationError(
-                'observation_out_of_range',
-                f'ids {ids[too_far]} beyond {self._config.max_observation_range_m} m')
-        noise = np.empty((len(ids), 3))  # (xx, xy, yy) of Q per observation, robot frame
-        noise[:] = self._default_noise
+        count = ids.shape[0]
+        config = self._config
+        if count:
+            if ids.min() < 0:
+                raise InvalidObservationError('landmark_id_negative', f'ids {ids[ids < 0]}')
+            if ids.max() > config.max_landmark_id:
+                raise InvalidObservationError(
+                    'landmark_id_out_of_range',
+                    f'ids {ids[ids > config.max_landmark_id]} above max_landmark_id='
+                    f'{config.max_landmark_id}')
+            limit = config.max_observation_range_m
+            # Within the bound per component, the squares cannot overflow (NaN fails too).
+            if not (np.abs(xy).max() <= limit and (xy * xy).sum(axis=1).max() <= limit * limit):
+                if not np.isfinite(xy).all():
+                    raise InvalidObservationError('observation_non_finite', 'xy has NaN or inf')
+                with np.errstate(over='ignore'):  # an overflow gives inf: too far
+                    too_far = np.hypot(xy[:, 0], xy[:, 1]) > limit
+                raise InvalidObservationError('observation_out_of_range',
+                                              f'ids {ids[too_far]} beyond {limit} m')
         if observations.has_covariance is not None and observations.has_covariance.any():
             own = observations.has_covariance
             given = observations.covariances[own]
             problem = covariance_problem(given)
             if problem is not None:
                 raise InvalidObservationError(problem, f'ids {ids[own]}')
+            noise = np.empty((count, 3))  # (xx, xy, yy) of Q per observation, robot frame
+            noise[:] = self._default_noise
             noise[own, 0] = given[:, 0, 0]
             noise[own, 1] = 0.5 * (given[:, 0, 1] + given[:, 1, 0])
             noise[own, 2] = given[:, 1, 1]
-        new_ids = set(ids.tolist()) - self._slot_of.keys()
-        if self.num_landmarks + len(new_ids) > self._config.max_landmarks:
-            raise InvalidObservationError(
-                'map_full', f'{len(new_ids)} new landmarks, {self.num_landmarks} of '
-                f'max_landmarks={self._config.max_landmarks} in use')
-        return ids, xy, noise
+            isotropic = not noise[:, 1].any() and (noise[:, 0] == noise[:, 2]).all()
+        else:
+            noise = np.broadcast_to(self._default_noise, (count, 3))
+            isotropic = self._default_isotropic
+        if self.num_landmarks + count > config.max_landmarks:
+            new_ids = set(ids.tolist()) - self._slot_of.keys()
+            if self.num_landmarks + len(new_ids) > config.max_landmarks:
+                raise InvalidObservationError(
+                    'map_full', f'{len(new_ids)} new landmarks, {self.num_landmarks} of '
+                    f'max_landmarks={config.max_landmarks} in use')
+        return ids, xy, noise, isotropic
 
     def _checked_estimate(self, landmark_id, mean, cov):
         if isinstance(landmark_id, (bool, np.bool_)) or not isinstance(
@@ -681,13 +857,17 @@ class FastSlam:
             self._slot_ids[slot] = landmark_id
         return slot
 
+    def _slots_of(self, ids):
+        """Slots of ``ids`` (KeyError for an id not in the map); None: all, sorted by id."""
+        if ids is None:
+            return np.argsort(self._slot_ids[:self.num_landmarks], kind='stable')
+        return np.array([self._slot_of[int(i)] for i in ids], dtype=np.intp)
+
     def _grow(self, capacity):
         used = self.num_landmarks
         n = self.num_particles
-        for name, shape, dtype in (('_means', (n, capacity, 2), float),
-                                   ('_covs', (n, capacity, 2, 2), float),
-                                   ('_seen', (n, capacity), bool)):
-            grown = np.zeros(shape, dtype=dtype)
+        for name, shape in (('_means', (n, capacity, 2)), ('_covs', (n, capacity, 2, 2))):
+            grown = np.zeros(shape)
             grown[:, :used] = getattr(self, name)[:, :used]
             setattr(self, name, grown)
         for name in ('_slot_ids', '_observation_counts'):
@@ -695,53 +875,287 @@ class FastSlam:
             grown[:used] = getattr(self, name)[:used]
             setattr(self, name, grown)
 
-    def _predict(self, distance, rotation):
-        noise = self._rng.standard_normal((self.num_particles, 2))
-        (l11, _), (l21, l22) = self._motion_factor
-        heading = self._poses[:, 2]
-        travelled = distance + l11 * noise[:, 0]  # d + v1, v = L n ~ N(0, R)
-        self._poses[:, 0] += travelled * np.cos(heading)  # eq. 1
-        self._poses[:, 1] += travelled * np.sin(heading)  # eq. 2
-        heading += rotation + l21 * noise[:, 0] + l22 * noise[:, 1]  # eq. 3
-        self._poses[:, 2] = wrap_angle(heading)
+    def _landmark_moments(self, slots):
+        """Weighted means (K, 2) and covariances (K, 2, 2) over the particles of ``slots``.
 
-    def _update(self, ids, xy, noise):
-        """Update with validated observations: ids (K,), xy (K, 2), noise (K, 3)."""
-        id_list = ids.tolist()
-        new_landmarks = tuple(dict.fromkeys(i for i in id_list if i not in self._slot_of))
-        updated_landmarks = tuple(dict.fromkeys(i for i in id_list if i in self._slot_of))
-        slots = np.array([self._slot_for(i) for i in id_list], dtype=np.intp)
-        # Duplicate ids are sequential updates: round r holds the r-th occurrence of each id.
-        occurrence = np.zeros(len(id_list), dtype=np.intp)
-        occurrences = {}
-        for index, landmark_id in enumerate(id_list):
-            occurrence[index] = occurrences.get(landmark_id, 0)
-            occurrences[landmark_id] = occurrence[index] + 1
-        isotropic = not noise[:, 1].any() and (noise[:, 0] == noise[:, 2]).all()
-        log_factor = np.zeros(self.num_particles)
-        linear_factor = np.ones(self.num_particles)
-        for round_index in range(max(occurrences.values(), default=0)):
-            members = (slice(None) if round_index == 0 and len(occurrences) == len(id_list)
-                       else np.flatnonzero(occurrence == round_index))
-            factor = self._update_round(slots[members], xy[members], noise[members], isotropic)
-            if self._config.log_weights:
-                log_factor += factor.sum(axis=0)
+        ``mean = sum w mu_k``, ``cov = sum w (Sigma_k + d d^T)``, ``d = mu_k - mean``.
+        """
+        w = self.weights
+        n, count = w.size, len(slots)
+        means_k = np.take(self._means, slots, axis=1)  # (N, K, 2)
+        means = w @ means_k.reshape(n, 2 * count)
+        offsets = means_k - means.reshape(count, 2)
+        spread = offsets[..., :, None] * offsets[..., None, :]  # d d^T, (N, K, 2, 2)
+        spread += np.take(self._covs, slots, axis=1)
+        covariances = (w @ spread.reshape(n, 4 * count)).reshape(count, 2, 2)
+        return means.reshape(count, 2), covariances
+
+    def _pose_moments(self):
+        """Cached :func:`_pose_moments` of the particles (pending poses drawn first)."""
+        self._draw_pending_poses()
+        if self._moments is None:
+            self._moments = _pose_moments(self._poses, self.weights)
+        return self._moments
+
+    def _prior_pose_moments(self):
+        """Mean and covariance of the pose before an update: of the particles, or (fastslam2,
+        poses pending) of the mixture of their predicted Gaussians."""
+        if self._error is not None:
+            return self._error.prior()
+        if self._pending_means is None:
+            return self._pose_moments()
+        weights = self.weights
+        mean, spread = _pose_moments(self._pending_means.T, weights)
+        return mean, spread + self._pending_covs @ weights
+
+    def _motion_noise_of(self, distance, rotation):
+        """``R(u)`` of one control as its (00, 01, 11) entries (config.motion_noise_per_*)."""
+        if self._motion_noise_terms is None:
+            return self._motion_noise
+        along_m, heading_m, along_rad, heading_rad = self._motion_noise_terms
+        r00, r01, r11 = self._motion_noise
+        d, t = abs(distance), abs(rotation)
+        return r00 + along_m * d + along_rad * t, r01, r11 + heading_m * d + heading_rad * t
+
+    def _predict(self, distance, rotation):
+        self._moments = None
+        noise_terms = self._motion_noise_of(distance, rotation)
+        if self._error is not None:
+            self._error.predict((distance, rotation), noise_terms)
+        if not self._fastslam2:
+            noise = self._rng.standard_normal((self.num_particles, 2))
+            l11, l21, l22 = (self._motion_factor if self._motion_noise_terms is None
+                             else lower_cholesky_2x2(*noise_terms))
+            heading = self._poses[:, 2]
+            travelled = distance + l11 * noise[:, 0]  # d + v1, v = L n ~ N(0, R)
+            self._poses[:, 0] += travelled * np.cos(heading)  # eq. 1
+            self._poses[:, 1] += travelled * np.sin(heading)  # eq. 2
+            heading += rotation + l21 * noise[:, 0] + l22 * noise[:, 1]  # eq. 3
+            self._poses[:, 2] = wrap_angle(heading)
+            return
+        fresh = self._pending_means is None
+        if fresh:
+            self._pending_means = self._poses.T.copy()
+            self._pending_covs = np.zeros((3, 3, self.num_particles))
+        means, covs = self._pending_means, self._pending_covs
+        c, s = np.cos(means[2]), np.sin(means[2])
+        if not fresh:  # Sigma <- F Sigma F^T, F = I + (-d s, d c, 0) e_th^T: d(eqs. 1-3)/d pose
+            f = (-distance * s, distance * c)
+            for i in range(2):
+                covs[i] += f[i] * covs[2]  # rows: F Sigma
+            for j in range(2):
+                covs[:, j] += f[j] * covs[:, 2]  # columns: (F Sigma) F^T
+        r00, r01, r11 = noise_terms  # + V R V^T, V = [[c, 0], [s, 0], [0, 1]]
+        covs[0, 0] += c * c * r00
+        covs[1, 1] += s * s * r00
+        covs[2, 2] += r11
+        cross = c * s * r00
+        covs[0, 1] += cross
+        covs[1, 0] += cross
+        for i, gain in ((0, c), (1, s)):
+            cross = gain * r01
+            covs[i, 2] += cross
+            covs[2, i] += cross
+        means[0] += distance * c  # eqs. 1-3 at the mean, noise-free
+        means[1] += distance * s
+        means[2] += rotation
+
+    def _draw_poses(self, means, covs):
+        """Poses drawn from ``N(means, covs)`` (component-major, ``(3, N)`` and
+        ``(3, 3, N)``): ``x = mu + L e``, ``e`` standard normal."""
+        factor = lower_cholesky_3x3(covs)
+        noise = self._rng.standard_normal((self.num_particles, 3)).T
+        poses = np.empty_like(self._poses)
+        poses[:, 0] = means[0] + factor[0, 0] * noise[0]
+        poses[:, 1] = means[1] + factor[1, 0] * noise[0] + factor[1, 1] * noise[1]
+        poses[:, 2] = wrap_angle(means[2] + factor[2, 0] * noise[0] + factor[2, 1] * noise[1]
+                                 + factor[2, 2] * noise[2])
+        self._poses = poses
+        self._pending_means = self._pending_covs = None
+        self._moments = None
+
+    def _draw_pending_poses(self):
+        if self._pending_means is not None:
+            self._draw_poses(self._pending_means, self._pending_covs)
+
+    def _world_noise(self, noise, heading):
+        """``Q_w = Rot Q Rot^T`` of robot-frame noises ``(K, 3)`` at headings of any shape
+        ``H``, as ``(xx, xy, yy)`` arrays of shape ``H + (K,)``."""
+        qxx, qxy, qyy = noise[:, 0], noise[:, 1], noise[:, 2]
+        heading = np.asarray(heading)[..., None]
+        c, s = np.cos(heading), np.sin(heading)
+        cc, ss, cs = c * c, s * s, c * s
+        return (cc * qxx - 2.0 * cs * qxy + ss * qyy, cs * (qxx - qyy) + (cc - ss) * qxy,
+                ss * qxx + 2.0 * cs * qxy + cc * qyy)
+
+    def _within_gate(self, slots, xy, noise):
+        """Which observations of mapped ``slots`` lie inside the gate (reported covariances)."""
+        pose, pose_cov = self._prior_pose_moments()
+        means, spreads = self._landmark_moments(slots)
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        innovation = pose[:2] + xy @ np.array([[c, s], [-s, c]]) - means  # p + Rot z - m
+        offsets = means - pose[:2]
+        jacobian = np.zeros((len(slots), 2, 3))  # G_x = d(p + Rot(th) z)/d pose
+        jacobian[:, 0, 0] = jacobian[:, 1, 1] = -1.0
+        jacobian[:, 0, 2] = offsets[:, 1]
+        jacobian[:, 1, 2] = -offsets[:, 0]
+        wxx, wxy, wyy = (np.broadcast_to(v, len(slots)) for v in self._world_noise(noise, pose[2]))
+        covariance = np.stack([wxx, wxy, wxy, wyy], axis=-1).reshape(-1, 2, 2)  # Q_w
+        if self._error is None:
+            covariance += jacobian @ pose_cov @ jacobian.transpose(0, 2, 1) + spreads
+        else:
+            pose_block, cross, landmark_block = self._error.observation_blocks(slots)
+            coupling = jacobian @ cross  # G_x P_xj, (K, 2, 2)
+            covariance += (jacobian @ pose_block @ jacobian.transpose(0, 2, 1) + coupling
+                           + coupling.transpose(0, 2, 1) + landmark_block)
+        solved = np.linalg.solve(covariance, innovation[..., None])[..., 0]
+        distance = np.einsum('ki,ki->k', innovation, solved)  # nu^T S^-1 nu
+        return distance <= self._gate
+
+    def _recovered(self, inside):
+        """``inside`` (mapped observations in order) with those the gate would leave out
+        taken after ``outlier_gate_recovery`` in a row were (config); counts the run."""
+        limit = self._config.outlier_gate_recovery
+        kept = inside.copy()
+        for index, within in enumerate(inside.tolist()):
+            if within:
+                self._gated_in_row = 0
+            elif limit and self._gated_in_row >= limit:
+                kept[index] = True  # lost lock: take it ungated
             else:
-                linear_factor *= factor.prod(axis=0)
-            self._observation_counts[slots[members]] += 1
-        result = UpdateResult(
-            degenerate_weights_recovered=self._apply_weight_factor(log_factor, linear_factor),
-            new_landmarks=new_landmarks, updated_landmarks=updated_landmarks)
-        self._step_recovered |= result.degenerate_weights_recovered
+                self._gated_in_row += 1
+        return kept
+
+    def _update(self, ids, xy, noise, isotropic):
+        """Update with validated observations: ids (K,), xy (K, 2), noise (K, 3)."""
+        slot_of = self._slot_of
+        known = [slot_of.get(i) for i in ids.tolist()]  # slot, or None for a new landmark
+        mapped = np.array([slot is not None for slot in known], dtype=bool)
+        gated = ungated = ()
+        if self._gate is not None and mapped.any():
+            inside = np.ones(len(ids), dtype=bool)
+            inside[mapped] = self._within_gate(np.array([k for k in known if k is not None]),
+                                               xy[mapped], noise[mapped])
+            taken = inside.copy()
+            taken[mapped] = self._recovered(inside[mapped])
+            ungated = tuple(ids[taken & ~inside].tolist())
+            inside = taken
+            if not inside.all():
+                gated = tuple(ids[~inside].tolist())
+                ids, xy, noise, mapped = ids[inside], xy[inside], noise[inside], mapped[inside]
+                known = [k for k, keep in zip(known, inside.tolist()) if keep]
+        id_list = ids.tolist()
+        new_landmarks = tuple(dict.fromkeys(i for i, k in zip(id_list, known) if k is None))
+        updated_landmarks = tuple(dict.fromkeys(i for i, k in zip(id_list, known) if k is not None))
+        mapped_slots = np.array([k for k in known if k is not None], dtype=np.intp)
+        prior = None
+        if self._error is not None and id_list:
+            distinct = np.unique(mapped_slots)
+            prior = self._error.prior(), distinct, self._landmark_moments(distinct)
+        log_weights = self._config.log_weights
+        factors = []  # per round, (K_r, N)
+        if self._fastslam2:
+            proposal = self._draw_from_proposal(mapped_slots, xy[mapped], noise[mapped],
+                                                isotropic)
+            factors.append(proposal if log_weights else np.exp(proposal))
+        slots = np.array([self._slot_for(i) if k is None else k
+                          for i, k in zip(id_list, known)], dtype=np.intp)
+        if len(new_landmarks) + len(updated_landmarks) == len(id_list):  # no duplicate ids
+            if id_list:
+                factors.append(self._update_round(slots, xy, noise, ~mapped, isotropic))
+                self._observation_counts[slots] += 1
+        else:  # duplicate ids are sequential updates: round r, the r-th occurrence of each id
+            occurrence, seen = np.zeros(len(id_list), dtype=np.intp), {}
+            for index, landmark_id in enumerate(id_list):
+                occurrence[index] = seen.get(landmark_id, 0)
+                seen[landmark_id] = occurrence[index] + 1
+            initialises = ~mapped & (occurrence == 0)
+            for round_index in range(int(occurrence.max()) + 1):
+                members = np.flatnonzero(occurrence == round_index)
+                factors.append(self._update_round(slots[members], xy[members], noise[members],
+                                                  initialises[members], isotropic))
+                self._observation_counts[slots[members]] += 1
+        recovered = self._apply_weight_factors(factors)
+        self._moments = None
+        if prior is not None:
+            self._update_error_model(prior, slots, noise, mapped, isotropic)
+        elif self._error is not None:
+            self._error.set_reference(*self._pose_moments())
+        self._step_recovered |= recovered
         self._step_new_landmarks.update(dict.fromkeys(new_landmarks))
         self._step_updated_landmarks.update(dict.fromkeys(updated_landmarks))
-        return result
+        self._step_gated_landmarks.extend(gated)
+        self._step_ungated_landmarks.extend(ungated)
+        return UpdateResult(degenerate_weights_recovered=recovered, new_landmarks=new_landmarks,
+                            updated_landmarks=updated_landmarks, gated_landmarks=gated,
+                            ungated_landmarks=ungated)
 
-    def _update_round(self, slots, xy, noise, isotropic):
-        """EKF-update K distinct landmark slots in every particle.
+    def _draw_from_proposal(self, slots, xy, noise, isotropic):
+        """fastslam2: condition the pending pose Gaussians on the observations of mapped
+        landmarks, draw the poses, return each particle's log marginal likelihood (N,).
+
+        The observations are taken one after another, all linearised at the predicted mean
+        ``mu_0``: the Kalman updates of a linear model in sequence, which give exactly the
+        joint update and the joint marginal likelihood (module docstring). For observation
+        ``i`` the innovation at the current mean is ``nu_i - G_i (mu - mu_0)``.
+        """
+        n = self.num_particles
+        if self._pending_means is None:
+            means, covs = self._poses.T.copy(), np.zeros((3, 3, n))
+        else:
+            means, covs = self._pending_means, self._pending_covs
+        log_likelihood = np.zeros(n)
+        if len(slots):
+            c, s = np.cos(means[2]), np.sin(means[2])
+            zx, zy = xy[:, 0:1], xy[:, 1:2]
+            landmarks = np.take(self._means, slots, axis=1).transpose(2, 1, 0)  # (2, K, N)
+            predicted = means.copy()  # mu_0
+            # nu = mu_p + Rot z - m at mu_0; pose Jacobian G = [[-1, 0, g_x], [0, -1, g_y]],
+            # g = (m_y - mu_y, -(m_x - mu_x)).
+            innovations = np.stack([means[0] + c * zx - s * zy - landmarks[0],
+                                    means[1] + s * zx + c * zy - landmarks[1]])
+            jacobians = np.stack([landmarks[1] - means[1], means[0] - landmarks[0]])
+            blocks = np.take(self._covs, slots, axis=1).transpose(2, 3, 1, 0).copy()
+            if isotropic:  # Sigma_m + Q_w, (2, 2, K, N)
+                blocks[0, 0] += noise[:, 0:1]
+                blocks[1, 1] += noise[:, 2:3]
+            else:
+                wxx, wxy, wyy = self._world_noise(noise, means[2])  # (N, K)
+                blocks[0, 0] += wxx.T
+                blocks[0, 1] += wxy.T
+                blocks[1, 1] += wyy.T
+            for i in range(len(slots)):
+                g = jacobians[:, i]  # (2, N)
+                projected = -covs[:2] + g[:, None] * covs[2]  # U = G Sigma, (2, 3, N)
+                s00 = -projected[0, 0] + g[0] * projected[0, 2] + blocks[0, 0, i]  # S = U G^T
+                s01 = -projected[0, 1] + g[1] * projected[0, 2] + blocks[0, 1, i]  # + blocks
+                s11 = -projected[1, 1] + g[1] * projected[1, 2] + blocks[1, 1, i]
+                det = s00 * s11 - s01 * s01
+                inv_det = 1.0 / det
+                gain_x = (s11 * projected[0] - s01 * projected[1]) * inv_det  # K = U^T S^-1
+                gain_y = (s00 * projected[1] - s01 * projected[0]) * inv_det
+                shift = means - predicted
+                nu_x = innovations[0, i] + shift[0] - g[0] * shift[2]  # nu - G (mu - mu_0)
+                nu_y = innovations[1, i] + shift[1] - g[1] * shift[2]
+                means += gain_x * nu_x + gain_y * nu_y  # mu + K nu
+                covs -= gain_x[:, None] * projected[0] + gain_y[:, None] * projected[1]  # K U
+                mahalanobis = (s11 * nu_x * nu_x - 2.0 * s01 * nu_x * nu_y
+                               + s00 * nu_y * nu_y) * inv_det
+                log_likelihood -= 0.5 * (mahalanobis + np.log(det)) + LOG_TWO_PI
+            covs = 0.5 * (covs + covs.transpose(1, 0, 2))
+        self._draw_poses(means, covs)
+        return log_likelihood
+
+    def _update_round(self, slots, xy, noise, initialises, isotropic):
+        """EKF-update (or initialise) K distinct landmark slots in every particle.
 
         Works on ``(K, N)`` component arrays (one row per observation, vectorised over the
-        particles) so that the pose components broadcast along the long axis.
+        particles) so that the pose components broadcast along the long axis. In the world
+        frame ``H = I`` and ``S = Sigma + Q_w``, so ``K = Sigma S^-1`` and
+        ``(I - K) Sigma = Q_w S^-1 Sigma``. With isotropic noise ``Q_w = w I`` that is
+        ``w/det(S) (det(Sigma) I + w Sigma)`` in closed form, exactly symmetric and positive
+        definite, which is what the Joseph form protects (the two forms agree); otherwise
+        the configured form is computed by components.
 
         Parameters
         ----------
@@ -751,87 +1165,132 @@ class FastSlam:
             Observations [m], robot frame.
         noise : numpy.ndarray, shape (K, 3)
             ``(xx, xy, yy)`` of each observation's ``Q`` [m^2], robot frame.
+        initialises : numpy.ndarray of bool, shape (K,)
+            The slot is new: initialise it from the observation instead of updating.
         isotropic : bool
             Every ``Q`` is a multiple of the identity (so ``Q_w = Q``).
 
         Returns
         -------
         numpy.ndarray, shape (K, N)
-            Log-likelihood factors (log mode) or likelihood factors (linear mode).
+            Log-likelihood factors (log mode) or likelihood factors (linear mode); with
+            ``fastslam2`` neutral for updated slots (the proposal weighs them).
         """
-        heading = self._poses[:, 2]
-        cos, sin = np.cos(heading), np.sin(heading)
+        poses = self._poses
+        cos, sin = np.cos(poses[:, 2]), np.sin(poses[:, 2])
         zx, zy = xy[:, 0:1], xy[:, 1:2]
-        measured_x = self._poses[:, 0] + cos * zx - sin * zy  # m = p + Rot(th) z = h^-1(z, x)
-        measured_y = self._poses[:, 1] + sin * zx + cos * zy
-        qxx, qxy, qyy = noise[:, 0:1], noise[:, 1:2], noise[:, 2:3]
+        measured_x = poses[:, 0] + (cos * zx - sin * zy)  # m = p + Rot(th) z = h^-1(z, x)
+        measured_y = poses[:, 1] + (sin * zx + cos * zy)
+        means = np.take(self._means, slots, axis=1).transpose(1, 2, 0).copy()  # (K, 2, N)
+        covs = np.take(self._covs, slots, axis=1).transpose(1, 2, 3, 0).copy()  # (K, 2, 2, N)
+        mx, my = means[:, 0], means[:, 1]  # (K, N), contiguous rows
+        pxx, pxy, pyy = covs[:, 0, 0], covs[:, 0, 1], covs[:, 1, 1]
+        ex = measured_x - mx  # H^T (z - z_hat)
+        ey = measured_y - my
         if isotropic:
-            wxx, wxy, wyy = qxx, 0.0, qyy  # Q_w = Rot Q Rot^T = Q
+            w = noise[:, 0:1]  # Q_w = w I
+            sxx, syy, sxy = pxx + w, pyy + w, pxy  # H^T S H = Sigma + Q_w
+            det = sxx * syy - sxy * sxy
+            inv_det = 1.0 / det
+            solved_x = (syy * ex - sxy * ey) * inv_det  # S^-1 e
+            solved_y = (sxx * ey - sxy * ex) * inv_det
+            new_mx = mx + (ex - w * solved_x)  # mu + K e,  K = I - w S^-1
+            new_my = my + (ey - w * solved_y)
+            scale = w * inv_det
+            det_sigma = pxx * pyy - pxy * pxy
+            new_pxx = scale * (det_sigma + w * pxx)
+            new_pxy = scale * (w * pxy)
+            new_pyy = scale * (det_sigma + w * pyy)
+            wxx, wxy, wyy = w, 0.0, w
         else:
+            qxx, qxy, qyy = noise[:, 0:1], noise[:, 1:2], noise[:, 2:3]
             cc, ss, cs = cos * cos, sin * sin, cos * sin
             wxx = cc * qxx - 2.0 * cs * qxy + ss * qyy  # Q_w = Rot Q Rot^T = H^-1 Q H^-T
             wxy = cs * (qxx - qyy) + (cc - ss) * qxy
             wyy = ss * qxx + 2.0 * cs * qxy + cc * qyy
-
-        means = np.take(self._means, slots, axis=1).transpose(1, 2, 0).copy()  # (K, 2, N)
-        covs = np.take(self._covs, slots, axis=1).transpose(1, 2, 3, 0).copy()  # (K, 2, 2, N)
-        mx, my = means[:, 0], means[:, 1]
-        pxx, pxy, pyy = covs[:, 0, 0], covs[:, 0, 1], covs[:, 1, 1]
-        ex = measured_x - mx  # H^T (z - z_hat)
-        ey = measured_y - my
-        sxx = pxx + wxx  # H^T S H = Sigma + Q_w,  S = H Sigma H^T + Q
-        sxy = pxy + wxy
-        syy = pyy + wyy
-        det = sxx * syy - sxy * sxy
-        inv_det = 1.0 / det
-        kxx = (pxx * syy - pxy * sxy) * inv_det  # K H = Sigma (H^T S H)^-1
-        kxy = (pxy * sxx - pxx * sxy) * inv_det
-        kyx = (pxy * syy - pyy * sxy) * inv_det
-        kyy = (pyy * sxx - pxy * sxy) * inv_det
-        mahalanobis = (syy * ex * ex - 2.0 * sxy * ex * ey + sxx * ey * ey) * inv_det
-        if self._config.log_weights:
-            factor = -0.5 * (mahalanobis + np.log(det)) - LOG_TWO_PI  # log N(z; z_hat, S)
+            sxx, sxy, syy = pxx + wxx, pxy + wxy, pyy + wyy
+            det = sxx * syy - sxy * sxy
+            inv_det = 1.0 / det
+            solved_x = (syy * ex - sxy * ey) * inv_det
+            solved_y = (sxx * ey - sxy * ex) * inv_det
+            kxx = (pxx * syy - pxy * sxy) * inv_det  # K H = Sigma (H^T S H)^-1
+            kxy = (pxy * sxx - pxx * sxy) * inv_det
+            kyx = (pxy * syy - pyy * sxy) * inv_det
+            kyy = (pyy * sxx - pxy * sxy) * inv_det
+            new_mx = mx + (kxx * ex + kxy * ey)  # mu + K (z - z_hat)
+            new_my = my + (kyx * ex + kyy * ey)
+            axx, ayy = 1.0 - kxx, 1.0 - kyy  # I - KH
+            nxx = axx * pxx - kxy * pxy  # (I - KH) Sigma
+            nxy = axx * pxy - kxy * pyy
+            nyx = ayy * pxy - kyx * pxx
+            nyy = ayy * pyy - kyx * pxy
+            if self._config.joseph_form:
+                # (I - KH) Sigma (I - KH)^T + K Q K^T, with T = K Q
+                txx = kxx * wxx + kxy * wxy
+                txy = kxx * wxy + kxy * wyy
+                tyx = kyx * wxx + kyy * wxy
+                tyy = kyx * wxy + kyy * wyy
+                new_pxx = nxx * axx - nxy * kxy + txx * kxx + txy * kxy
+                new_pxy = nxy * ayy - nxx * kyx + txx * kyx + txy * kyy
+                new_pyy = nyy * ayy - nyx * kyx + tyx * kyx + tyy * kyy
+            else:
+                new_pxx, new_pxy, new_pyy = nxx, 0.5 * (nxy + nyx), nyy  # symmetrised
+        if self._fastslam2:
+            factor = np.zeros_like(det) if self._config.log_weights else np.ones_like(det)
         else:
-            factor = np.exp(-0.5 * mahalanobis) / (2.0 * math.pi * np.sqrt(det))
-        axx, ayy = 1.0 - kxx, 1.0 - kyy  # I - KH
-        nxx = axx * pxx - kxy * pxy  # (I - KH) Sigma
-        nxy = axx * pxy - kxy * pyy
-        nyx = ayy * pxy - kyx * pxx
-        nyy = ayy * pyy - kyx * pxy
-        if self._config.joseph_form:
-            # (I - KH) Sigma (I - KH)^T + K Q K^T, with T = K Q
-            txx = kxx * wxx + kxy * wxy
-            txy = kxx * wxy + kxy * wyy
-            tyx = kyx * wxx + kyy * wxy
-            tyy = kyx * wxy + kyy * wyy
-            pxx[...] = nxx * axx - nxy * kxy + txx * kxx + txy * kxy
-            pxy[...] = nxy * ayy - nxx * kyx + txx * kyx + txy * kyy
-            pyy[...] = nyy * ayy - nyx * kyx + tyx * kyx + tyy * kyy
-        else:
-            pxx[...] = nxx
-            pxy[...] = 0.5 * (nxy + nyx)  # symmetrise
-            pyy[...] = nyy
-        mx += kxx * ex + kxy * ey  # mu + K (z - z_hat)
-        my += kyx * ex + kyy * ey
-
-        seen = np.take(self._seen, slots, axis=1).T
-        if not seen.all():
-            unseen = ~seen  # initialise: mu = h^-1(z, x), Sigma = H^-1 Q H^-T, factor p0
-            for target, value in ((mx, measured_x), (my, measured_y), (pxx, wxx), (pxy, wxy),
-                                  (pyy, wyy)):
-                target[unseen] = np.broadcast_to(value, target.shape)[unseen]
-            factor[unseen] = self._log_p0 if self._config.log_weights else math.exp(self._log_p0)
-            self._seen[:, slots] = True
-        covs[:, 1, 0] = pxy  # the off-diagonal is written to both entries: exactly symmetric
+            mahalanobis = ex * solved_x + ey * solved_y  # e^T S^-1 e
+            if self._config.log_weights:
+                factor = -0.5 * (mahalanobis + np.log(det)) - LOG_TWO_PI  # log N(z; z_hat, S)
+            else:
+                factor = np.exp(-0.5 * mahalanobis) / (2.0 * math.pi * np.sqrt(det))
+        if initialises.any():  # mu = h^-1(z, x), Sigma = H^-1 Q H^-T, factor p0
+            for target, value in ((new_mx, measured_x), (new_my, measured_y), (new_pxx, wxx),
+                                  (new_pxy, wxy), (new_pyy, wyy)):
+                target[initialises] = np.broadcast_to(value, target.shape)[initialises]
+            factor[initialises] = (self._log_p0 if self._config.log_weights
+                                   else math.exp(self._log_p0))
+        means[:, 0], means[:, 1] = new_mx, new_my
+        covs[:, 0, 0], covs[:, 1, 1] = new_pxx, new_pyy
+        covs[:, 0, 1] = covs[:, 1, 0] = new_pxy  # both entries: exactly symmetric
         self._means[:, slots] = means.transpose(2, 0, 1)
         self._covs[:, slots] = covs.transpose(3, 0, 1, 2)
         return factor
 
-    def _apply_weight_factor(self, log_factor, linear_factor):
-        """Multiply the weights by the step's factors and normalise; True if reset."""
+    def _update_error_model(self, prior, slots, noise, mapped, isotropic):
+        """Follow an update in the error model: its mapped, then its new landmarks.
+
+        A new landmark observed several times in one update enters with the first
+        observation only (the later ones add information it does not count: conservative).
+        """
+        (pose, pose_spread), mapped_slots, (landmark_means, landmark_spreads) = prior
+        posterior = self._pose_moments()
+        if mapped_slots.size:
+            observed = slots[mapped]
+            order = np.searchsorted(mapped_slots, observed)
+            self._error.observe(pose, pose_spread, observed, landmark_means[order],
+                                landmark_spreads[order],
+                                self._world_noise_matrices(noise[mapped], pose[2], isotropic))
+        if not mapped.all():
+            new_slots, first = np.unique(slots[~mapped], return_index=True)
+            offsets = self._landmark_moments(new_slots)[0] - posterior[0][:2]  # m - p
+            self._error.add_landmarks(posterior[0], offsets, self._world_noise_matrices(
+                noise[~mapped][first], posterior[0][2], isotropic))
+        self._error.set_reference(*posterior)
+
+    def _world_noise_matrices(self, noise, heading, isotropic):
+        """``Q_w = Rot Q Rot^T`` (K, 2, 2) of robot-frame noises (K, 3) at one heading."""
+        if isotropic:
+            return noise[:, [0, 1, 1, 2]].reshape(-1, 2, 2)
+        wxx, wxy, wyy = self._world_noise(noise, heading)
+        return np.stack([wxx, wxy, wxy, wyy], -1).reshape(-1, 2, 2)
+
+    def _apply_weight_factors(self, factors):
+        """Multiply the weights by the update's factors ((K, N) or (N,) arrays, log or linear
+        per ``config.log_weights``) and normalise; True if they were reset."""
         values = self._weight_values
         if self._config.log_weights:
-            values += log_factor
+            for factor in factors:
+                values += factor.sum(axis=0) if factor.ndim == 2 else factor
             peak = values.max()
             if not math.isfinite(peak):
                 self._set_uniform_weights()
@@ -839,7 +1298,8 @@ class FastSlam:
             values -= peak  # normalise by subtracting the max, then log-sum-exp
             values -= math.log(np.exp(values).sum())
             return False
-        values *= linear_factor
+        for factor in factors:
+            values *= factor.prod(axis=0) if factor.ndim == 2 else factor
         total = values.sum()
         if not (math.isfinite(total) and total > 0.0):
             self._set_uniform_weights()
@@ -847,15 +1307,35 @@ class FastSlam:
         values /= total
         return False
 
-    def _add_information(self, slot, particles, info_matrix, info_vector):
-        """Add ``(dY, dy)`` to the information form of the given particles' landmark EKF."""
-        means = self._means[particles, slot]
-        information = np.linalg.inv(self._covs[particles, slot]) + info_matrix  # Y_k + dY
+    def _add_information(self, slot, info_matrix, info_vector):
+        """Add ``(dY, dy)`` to the information form of every particle's landmark EKF."""
+        means = self._means[:, slot].copy()
+        information = np.linalg.inv(self._covs[:, slot]) + info_matrix  # Y_k + dY
         covs = np.linalg.inv(information)
         covs = 0.5 * (covs + covs.transpose(0, 2, 1))
         residual = info_vector - means @ info_matrix.T  # dy - dY mu_k
-        self._means[particles, slot] = means + np.einsum('nij,nj->ni', covs, residual)
-        self._covs[particles, slot] = covs
+        self._means[:, slot] = means + np.einsum('nij,nj->ni', covs, residual)
+        self._covs[:, slot] = covs
+
+    def _shift(self, delta):
+        """Move every particle's pose and map by ``delta`` (pose (3,), then (x, y) per slot)."""
+        self._moments = None
+        self._poses += delta[:3]
+        self._poses[:, 2] = wrap_angle(self._poses[:, 2])
+        if self._pending_means is not None:
+            self._pending_means += delta[:3, None]
+        self._means[:, :self.num_landmarks] += delta[3:].reshape(-1, 2)
+        self._error.shift_reference(delta[:3])
+
+
+def _pose_moments(poses, weights):
+    """Weighted mean (circular heading) and covariance (wrapped residuals) of poses (N, 3)."""
+    heading = math.atan2(weights @ np.sin(poses[:, 2]), weights @ np.cos(poses[:, 2]))
+    mean = np.array([weights @ poses[:, 0], weights @ poses[:, 1], heading])
+    residuals = poses - mean
+    residuals[:, 2] = wrap_angle(residuals[:, 2])
+    covariance = (residuals * weights[:, None]).T @ residuals
+    return mean, 0.5 * (covariance + covariance.T)
 
 
 def _read_only(array):

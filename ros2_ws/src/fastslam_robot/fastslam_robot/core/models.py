@@ -16,98 +16,72 @@ Its Jacobian with respect to the landmark is ``H = Rot(th)^T``, a rotation, so
 import math
 
 import numpy as np
+# The shared rules (fastslam_util, numpy only): how an angle wraps, what a valid covariance
+# is, how far a coordinate may go. Re-exported for the core's modules.
+from fastslam_util.rules import MAX_ABS_COORDINATE_M, covariance_problem, wrap_angle  # noqa: F401
 
-# Largest variance [m^2] of a covariance (a 1000 km standard deviation) and largest
-# |coordinate| [m] of a landmark estimate: within them the filter's squares, determinants
-# and inverses cannot overflow.
-MAX_VARIANCE = 1e12
-MAX_ABS_COORDINATE_M = 1e9
-# Relative tolerance of the symmetry check of a covariance, scaled by its largest diagonal.
-SYMMETRY_RTOL = 1e-9
-# Smallest variance of a positive definite covariance [m^2] (a 1 micrometre standard deviation).
-MIN_VARIANCE = 1e-12
-# A positive definite covariance has det > PD_RTOL * cxx * cyy: correlation^2 < 1 - PD_RTOL.
-PD_RTOL = 1e-12
+# A Cholesky pivot at most this fraction of its diagonal entry counts as zero.
+CHOLESKY_RTOL = 1e-10
 # Eigenvalues of novel information below this fraction of the information scale count as 0.
 INFORMATION_RTOL = 1e-12
 
 
-def wrap_angle(angle):
-    """Wrap angles to ``[-pi, pi)``.
-
-    Parameters
-    ----------
-    angle : float or numpy.ndarray
-        Angles [rad].
-
-    Returns
-    -------
-    float or numpy.ndarray
-        The same angles in ``[-pi, pi)`` [rad].
-    """
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def lower_cholesky_2x2(matrix):
+def lower_cholesky_2x2(r00, r01, r11):
     """Lower-triangular factor ``L`` with ``L L^T = A`` of a symmetric PSD 2x2 matrix.
 
     Unlike ``numpy.linalg.cholesky`` this accepts singular matrices (e.g. zero noise).
 
     Parameters
     ----------
-    matrix : array_like, shape (2, 2)
-        Symmetric positive semidefinite matrix.
+    r00, r01, r11 : float
+        The entries ``A[0, 0]``, ``A[0, 1] = A[1, 0]`` and ``A[1, 1]``.
 
     Returns
     -------
-    numpy.ndarray, shape (2, 2)
-        ``[[l11, 0], [l21, l22]]``.
+    tuple of float
+        ``(l11, l21, l22)`` of ``L = [[l11, 0], [l21, l22]]``.
     """
-    a = np.asarray(matrix, dtype=float)
-    l11 = math.sqrt(a[0, 0])
-    l21 = a[1, 0] / l11 if l11 > 0.0 else 0.0
-    l22 = math.sqrt(max(a[1, 1] - l21 * l21, 0.0))
-    return np.array([[l11, 0.0], [l21, l22]])
+    l11 = math.sqrt(r00)
+    l21 = r01 / l11 if l11 > 0.0 else 0.0
+    return l11, l21, math.sqrt(max(r11 - l21 * l21, 0.0))
 
 
-def covariance_problem(covariances, positive_definite=True):
-    """Say what, if anything, is wrong with a stack of 2x2 covariances.
+def lower_cholesky_3x3(matrices):
+    """Lower-triangular factors ``L`` with ``L L^T = A`` of symmetric PSD 3x3 matrices.
 
-    Positive definite here means numerically so: both variances at least
-    ``MIN_VARIANCE`` and ``det > PD_RTOL * cxx * cyy`` (correlation below 1 by a margin),
-    which keeps every determinant the filter forms far from underflow. Either way both
-    variances must be at most ``MAX_VARIANCE``.
+    The Cholesky recursion written out by components, vectorised over the trailing axes.
+    A pivot ``a_ii - sum_k l_ik^2`` at most ``CHOLESKY_RTOL * a_ii`` counts as zero, and so
+    does the rest of its column: a semidefinite matrix (e.g. the motion noise of one step,
+    which moves x and y along the heading only) gets an exact factor of its range instead
+    of one blown up by rounding.
 
     Parameters
     ----------
-    covariances : numpy.ndarray, shape (..., 2, 2)
-        Candidate covariances [m^2, or the units of the quantity].
-    positive_definite : bool
-        Require positive definite (True) or only positive semidefinite (False).
+    matrices : numpy.ndarray, shape (3, 3, ...)
+        Component-major: ``matrices[i, j]`` is the (i, j) entry of every matrix.
 
     Returns
     -------
-    str or None
-        ``'covariance_non_finite'``, ``'covariance_out_of_range'``,
-        ``'covariance_not_symmetric'``, ``'covariance_not_positive_definite'``, or None
-        when all are valid.
+    numpy.ndarray, shape (3, 3, ...)
+        ``L``, component-major.
     """
-    c = np.asarray(covariances, dtype=float)
-    if not np.isfinite(c).all():
-        return 'covariance_non_finite'
-    cxx, cxy, cyx, cyy = c[..., 0, 0], c[..., 0, 1], c[..., 1, 0], c[..., 1, 1]
-    if (cxx > MAX_VARIANCE).any() or (cyy > MAX_VARIANCE).any():
-        return 'covariance_out_of_range'
-    scale = np.maximum(np.abs(cxx), np.abs(cyy))
-    if (np.abs(cxy - cyx) > SYMMETRY_RTOL * scale).any():
-        return 'covariance_not_symmetric'
-    with np.errstate(over='ignore', invalid='ignore'):  # an overflow fails the checks below
-        det = cxx * cyy - cxy * cyx
-    if positive_definite:
-        valid = (cxx >= MIN_VARIANCE) & (cyy >= MIN_VARIANCE) & (det > PD_RTOL * cxx * cyy)
-    else:
-        valid = (cxx >= 0.0) & (cyy >= 0.0) & (det >= -SYMMETRY_RTOL * scale * scale)
-    return None if valid.all() else 'covariance_not_positive_definite'
+    a = np.asarray(matrices, dtype=float)
+    factor = np.zeros_like(a)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        l00 = _pivot(a[0, 0], a[0, 0])
+        l10 = np.where(l00 > 0.0, a[1, 0] / l00, 0.0)
+        l20 = np.where(l00 > 0.0, a[2, 0] / l00, 0.0)
+        l11 = _pivot(a[1, 1] - l10 * l10, a[1, 1])
+        l21 = np.where(l11 > 0.0, (a[2, 1] - l20 * l10) / l11, 0.0)
+        l22 = _pivot(a[2, 2] - l20 * l20 - l21 * l21, a[2, 2])
+    factor[0, 0], factor[1, 0], factor[2, 0] = l00, l10, l20
+    factor[1, 1], factor[2, 1], factor[2, 2] = l11, l21, l22
+    return factor
+
+
+def _pivot(remainder, diagonal):
+    """``sqrt`` of a Cholesky pivot, 0 where it is at most ``CHOLESKY_RTOL`` of its diagonal."""
+    return np.sqrt(np.where(remainder > CHOLESKY_RTOL * diagonal, remainder, 0.0))
 
 
 def novel_information(own_mean, own_cov, external_mean, external_cov):

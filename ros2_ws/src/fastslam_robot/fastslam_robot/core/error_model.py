@@ -1,0 +1,445 @@
+"""Linearised covariance of the error of a FastSLAM estimate: what the robot reports.
+
+Why
+---
+A FastSLAM particle set represents the uncertainty of the robot's path by the diversity of
+its particles. Resampling removes that diversity from the past: after a few resamplings all
+particles descend from one ancestor, so they share one map of the older landmarks, and the
+moment-matched covariances over the particles shrink to the per-particle EKF covariances,
+which are conditioned on that single path and carry none of its error (Bailey, Nieto and
+Nebot, "Consistency of the FastSLAM algorithm", ICRA 2006). The estimate stays good; the
+uncertainty it states becomes far too small.
+
+What
+----
+:class:`ErrorModel` propagates, beside the particles, the covariance ``P`` of the error
+``e = truth - estimate`` of the filter's mean pose and map, linearised along the estimate:
+state ``(x, y, th)`` of the pose, then ``(x, y)`` of every landmark slot in map order. It
+does not estimate anything; it follows what the particle filter does to its estimate:
+
+* prediction: ``e_x <- F e_x + V v``, ``v ~ N(0, R)``, with the motion model's Jacobians
+  (report eqs. 1-3) at the filter's mean pose;
+* an observation of a mapped landmark, in the world frame (``nu = p + Rot(th) z - m``, whose
+  Jacobians are ``G_x = [[-1, 0, m_y - y], [0, -1, -(m_x - x)]]`` for the pose and the
+  identity for the landmark): the particle set corrects its pose with its own Bayesian gain
+  ``K_x = C_x G_x^T (G_x C_x G_x^T + C_m + Q_w)^-1`` (``C_x``, ``C_m``: the pose and landmark
+  covariances over the particles, ``Q_w`` the noise rotated to the world frame), then each
+  particle's landmark EKF takes ``K_m = C_m (C_m + Q_w)^-1`` of the remaining innovation; no
+  other landmark moves. For any linear gains the error covariance follows exactly by the
+  Joseph form ``P' = A P A^T + B Q B^T``, whatever the gains' optimality: so old landmarks
+  whose particle maps have coalesced keep the uncertainty of the path they were mapped
+  from, which an optimal (EKF-SLAM) update would have reduced through correlations that the
+  particles no longer hold;
+* a new landmark ``m = p + Rot(th) z``: ``e_m = J e_x + Rot v`` with
+  ``J = [[1, 0, -(m_y - y)], [0, 1, m_x - x]]``.
+
+Information from other robots (fused estimates) is not counted here: its correlation with
+the robot's own estimate is unknown (it contains what the robot sent), so the reported
+covariance stays the robot's own bound, conservative once fusion has made the estimate
+better (see :meth:`joint_correction`).
+"""
+import math
+
+import numpy as np
+
+POSE_DIMENSION = 3
+# Largest condition number of the linear system of a correction (the same bound the broker
+# puts on a covariance): beyond it the correction is ill-defined and skipped.
+MAX_CONDITION_NUMBER = 1e12
+# External estimates whose normalised innovation against the robot's own is beyond this
+# upper tail of its chi-square distribution contradict the robot (ErrorModel.correction).
+CORRECTION_GATE_TAIL = 1e-6
+
+
+class ErrorModel:
+    """Error covariance of a filter's pose and map estimate (module docstring).
+
+    Parameters
+    ----------
+    initial_pose : array_like, shape (3,)
+        The known start pose: the error starts at zero.
+    capacity : int
+        Landmark slots to allocate at first (grown by doubling).
+    """
+
+    def __init__(self, initial_pose, capacity=16):
+        self._covariance = np.zeros((POSE_DIMENSION + 2 * capacity,) * 2)
+        self._size = POSE_DIMENSION
+        self._reference = [float(v) for v in initial_pose]  # pose the motion Jacobians use
+        # The controls since the last update compose to F = I + (a, b, 0) e_th^T and a noise
+        # covariance Q (6 entries: xx, xy, xth, yy, yth, thth): F of eqs. 1-3 keeps that form.
+        self._transition = [0.0, 0.0]
+        self._process_noise = (0.0,) * 6
+        self._spread = (0.0,) * 6  # particles' pose covariance, same layout
+        self._motion_pending = False
+        self.skipped_observations = 0  # observations whose gains were degenerate
+
+    # -- state ---------------------------------------------------------------------
+
+    @property
+    def num_landmarks(self):
+        """int: landmark slots in the state."""
+        return (self._size - POSE_DIMENSION) // 2
+
+    @property
+    def covariance(self):
+        """numpy.ndarray, shape (3 + 2 M, 3 + 2 M): ``P`` with the pending motion applied (a copy)."""
+        self._apply_motion()
+        return self._covariance[:self._size, :self._size].copy()
+
+    def pose_covariance(self):
+        """numpy.ndarray, shape (3, 3): error covariance of the pose [m^2, m rad, rad^2]."""
+        self._apply_motion()
+        return self._covariance[:POSE_DIMENSION, :POSE_DIMENSION].copy()
+
+    def landmark_covariances(self, slots):
+        """numpy.ndarray, shape (K, 2, 2): error covariances [m^2] of landmark ``slots``."""
+        self._apply_motion()
+        index = self._rows(slots).reshape(-1, 2)
+        return self._covariance[index[:, :, None], index[:, None, :]]
+
+    def observation_blocks(self, slots):
+        """``P_xx`` (3, 3), ``P_xj`` (K, 3, 2) and ``P_jj`` (K, 2, 2) of landmark ``slots``."""
+        self._apply_motion()
+        index = self._rows(slots).reshape(-1, 2)
+        covariance = self._covariance
+        cross = covariance[:POSE_DIMENSION][:, index].transpose(1, 0, 2)
+        return (covariance[:POSE_DIMENSION, :POSE_DIMENSION].copy(), cross,
+                covariance[index[:, :, None], index[:, None, :]])
+
+    # -- what the filter does ------------------------------------------------------
+
+    def predict(self, control, motion_noise):
+        """One control ``(d [m], dth [rad])`` at the reference pose (composed until the update),
+        with noise ``R(u)`` given as its ``(r00, r01, r11)`` entries.
+
+        ``e_x <- F e_x + V v`` with ``F = d(eqs. 1-3)/d pose = I + (-d s, d c, 0) e_th^T``
+        and ``V = d(eqs. 1-3)/d v = [[c, 0], [s, 0], [0, 1]]`` at the reference heading. The
+        particles' pose spread moves alike (it is what the filter's gain sees at the update).
+        """
+        distance, rotation = float(control[0]), float(control[1])
+        x, y, heading = self._reference
+        c, s = math.cos(heading), math.sin(heading)
+        a, b = -distance * s, distance * c
+        r00, r01, r11 = motion_noise
+        noise = (c * c * r00, c * s * r00, c * r01, s * s * r00, s * r01, r11)  # V R V^T
+        self._process_noise = _moved(self._process_noise, a, b, noise)
+        self._spread = _moved(self._spread, a, b, noise)
+        ta, tb = self._transition
+        self._transition = [ta + a, tb + b]  # F_2 F_1 adds the (a, b) columns
+        self._motion_pending = True
+        self._reference = [x + distance * c, y + distance * s, heading + rotation]
+
+    def prior(self):
+        """The filter's mean pose (3,) and its particles' pose spread (3, 3) as predicted."""
+        xx, xy, xt, yy, yt, tt = self._spread
+        return (np.array(self._reference),
+                np.array([[xx, xy, xt], [xy, yy, yt], [xt, yt, tt]]))
+
+    def set_reference(self, pose, spread):
+        """Take the filter's mean pose and its particles' pose covariance (3, 3) after an
+        update as the next linearisation point and prior spread."""
+        self._reference = [float(v) for v in pose]
+        self._spread = (spread[0, 0], spread[0, 1], spread[0, 2], spread[1, 1], spread[1, 2],
+                        spread[2, 2])
+
+    def shift_reference(self, delta):
+        """Move the linearisation point with a correction ``delta`` (3,) of the estimate."""
+        self._reference = [v + float(d) for v, d in zip(self._reference, delta)]
+
+    def observe(self, pose, pose_spread, slots, landmark_means, landmark_spreads, world_noise):
+        """The particle set's update with observations of mapped landmarks, one at a time.
+
+        For each observation the particle set corrects its pose, then the landmark's EKF
+        takes the remaining innovation (module docstring); the particles' pose spread
+        shrinks by the pose correction before the next observation. The small algebra of
+        one observation is written out in Python floats: numpy's per-call cost dominates at
+        this size.
+
+        Parameters
+        ----------
+        pose : numpy.ndarray, shape (3,)
+            The filter's mean pose before the update.
+        pose_spread : numpy.ndarray, shape (3, 3)
+            ``C_x``: covariance of the particle poses before the update.
+        slots : numpy.ndarray of intp, shape (K,)
+            Landmark slots observed (a slot may repeat).
+        landmark_means : numpy.ndarray, shape (K, 2)
+            Their moment-matched means [m] before the update.
+        landmark_spreads : numpy.ndarray, shape (K, 2, 2)
+            ``C_m``: their moment-matched covariances over the particles before the update.
+        world_noise : numpy.ndarray, shape (K, 2, 2)
+            ``Q_w = Rot Q Rot^T`` of each observation [m^2].
+        """
+        self._apply_motion()
+        x, y = float(pose[0]), float(pose[1])
+        (c00, c01, c02), (_, c11, c12), (_, _, c22) = pose_spread.tolist()
+        spread = [c00, c01, c02, c11, c12, c22]
+        updated = {}  # slot -> C_m after an earlier observation of this update
+        for slot, mean, landmark_spread, noise in zip(
+                slots.tolist(), landmark_means.tolist(), landmark_spreads.reshape(-1, 4).tolist(),
+                world_noise.reshape(-1, 4).tolist()):
+            cm = updated.get(slot, (landmark_spread[0], landmark_spread[1], landmark_spread[3]))
+            step = _observation_transform(mean[1] - y, x - mean[0], spread, cm,
+                                          (noise[0], noise[1], noise[3]))
+            if step is None:  # a degenerate gain (non-finite spreads): the model skips it
+                self.skipped_observations += 1
+                continue
+            transform, added, spread, updated[slot] = step
+            rows = np.array([0, 1, 2, POSE_DIMENSION + 2 * slot, POSE_DIMENSION + 2 * slot + 1])
+            self._transform(rows, np.array(transform), np.array(added))
+
+    def add_landmarks(self, pose, world_xy, world_noise):
+        """Append new landmarks ``m = p + Rot(th) z`` observed from the mean ``pose``.
+
+        Parameters
+        ----------
+        pose : numpy.ndarray, shape (3,)
+            The filter's mean pose.
+        world_xy : numpy.ndarray, shape (K, 2)
+            ``Rot(th) z = m - p`` [m]: where the landmarks are seen from the pose.
+        world_noise : numpy.ndarray, shape (K, 2, 2)
+            ``Q_w`` [m^2].
+        """
+        self._apply_motion()
+        count = len(world_xy)
+        jacobian = np.zeros((2 * count, POSE_DIMENSION))  # J = d(p + Rot(th) z)/d pose
+        jacobian[0::2, 0] = jacobian[1::2, 1] = 1.0
+        jacobian[0::2, 2] = -world_xy[:, 1]
+        jacobian[1::2, 2] = world_xy[:, 0]
+        self._reserve(self.num_landmarks + count)
+        size, grown = self._size, self._size + 2 * count
+        covariance = self._covariance
+        cross = jacobian @ covariance[:POSE_DIMENSION, :size]
+        covariance[size:grown, :size] = cross
+        covariance[:size, size:grown] = cross.T
+        covariance[size:grown, size:grown] = _symmetrised(
+            cross[:, :POSE_DIMENSION] @ jacobian.T + _block_diagonal(world_noise, count))
+        self._size = grown
+
+    def add_landmark_estimate(self, covariance):
+        """Append a landmark known only from an external estimate: independent, ``covariance``."""
+        self._apply_motion()
+        self._reserve(self.num_landmarks + 1)
+        size = self._size
+        self._covariance[size:size + 2, :size + 2] = 0.0
+        self._covariance[:size + 2, size:size + 2] = 0.0
+        self._covariance[size:size + 2, size:size + 2] = covariance
+        self._size += 2
+
+    def replace_landmark(self, slot, covariance):
+        """A landmark's estimate replaced by an external one: its error taken as independent."""
+        self._apply_motion()
+        rows = self._rows([slot])
+        self._covariance[rows, :self._size] = 0.0
+        self._covariance[:self._size, rows] = 0.0
+        self._covariance[np.ix_(rows, rows)] = covariance
+
+    def correction(self, slots, means, external_means, external_covariances):
+        """Correction of the whole estimate by external estimates of some landmarks.
+
+        The external estimates taken as measurements of their landmarks with their own
+        covariances ``R`` (block diagonal): the EKF update of the estimate,
+        ``delta = P[:, F] (P_FF + R)^-1 (m_ext - m_F)`` over the landmarks ``F``, moves the
+        pose and every landmark along their correlations with them. ``P`` is not reduced
+        (module docstring).
+
+        Parameters
+        ----------
+        slots : numpy.ndarray of intp, shape (L,)
+            Distinct landmark slots.
+        means : numpy.ndarray, shape (L, 2)
+            The filter's estimates of them [m].
+        external_means : numpy.ndarray, shape (L, 2)
+            [m].
+        external_covariances : numpy.ndarray, shape (L, 2, 2)
+            [m^2], symmetric positive definite.
+
+        Returns
+        -------
+        numpy.ndarray, shape (3 + 2 M,) or None
+            ``delta``: pose (x, y, th), then each landmark slot (x, y). None when the
+            external estimates contradict the robot's own: their normalised innovation
+            squared ``nu^T (P_FF + R)^-1 nu`` lies beyond the ``1 - CORRECTION_GATE_TAIL``
+            chi-square quantile of its ``2 L`` degrees of freedom, or the system is
+            numerically singular.
+        """
+        self._apply_motion()
+        rows = self._rows(slots)
+        column = self._covariance[:self._size, rows]  # P[:, F]
+        system = column[rows] + _block_diagonal(external_covariances, len(slots))  # P_FF + R
+        if not np.isfinite(system).all() or np.linalg.cond(system) > MAX_CONDITION_NUMBER:
+            return None
+        innovation = (external_means - means).ravel()
+        solved = np.linalg.solve(system, innovation)
+        if innovation @ solved > _chi_square_quantile(len(rows), CORRECTION_GATE_TAIL):
+            return None
+        return column @ solved
+
+    # -- internals -----------------------------------------------------------------
+
+    def _rows(self, slots):
+        first = POSE_DIMENSION + 2 * np.asarray(slots, dtype=np.intp)
+        return np.stack([first, first + 1], axis=-1).ravel()
+
+    def _apply_motion(self):
+        """Apply the composed motion since the last update: ``e_x <- F e_x + w``, ``w ~ N(0, Q)``."""
+        if not self._motion_pending:
+            return
+        size, covariance = self._size, self._covariance
+        a, b = self._transition
+        row_x = covariance[0, :size] + a * covariance[2, :size]  # rows of F P
+        row_y = covariance[1, :size] + b * covariance[2, :size]
+        row_x[0] += a * row_x[2]  # the pose block of (F P) F^T
+        row_x[1] += b * row_x[2]
+        row_y[0] = row_x[1]
+        row_y[1] += b * row_y[2]
+        covariance[0, :size] = covariance[:size, 0] = row_x  # P stays exactly symmetric
+        covariance[1, :size] = covariance[:size, 1] = row_y
+        qxx, qxy, qxt, qyy, qyt, qtt = self._process_noise
+        covariance[:POSE_DIMENSION, :POSE_DIMENSION] += ((qxx, qxy, qxt), (qxy, qyy, qyt),
+                                                         (qxt, qyt, qtt))
+        self._transition = [0.0, 0.0]
+        self._process_noise = (0.0,) * 6
+        self._motion_pending = False
+
+    def _transform(self, rows, transform, added_noise):
+        """``e_r <- A e_r + w`` on the state rows ``rows``: ``P_r. <- A P_r.``,
+        ``P_rr <- A P_rr A^T + Cov(w)``; the other rows are unchanged. Written so that ``P``
+        stays exactly symmetric."""
+        size, covariance = self._size, self._covariance
+        top = transform @ covariance[rows, :size]  # (A P)_r.
+        block = top[:, rows] @ transform.T + added_noise
+        covariance[rows, :size] = top
+        covariance[:size, rows] = top.T
+        covariance[rows[:, None], rows] = 0.5 * (block + block.T)
+
+    def _reserve(self, landmarks):
+        needed = POSE_DIMENSION + 2 * landmarks
+        if needed <= self._covariance.shape[0]:
+            return
+        capacity = max(needed, POSE_DIMENSION + 2 * (2 * self.num_landmarks))
+        grown = np.zeros((capacity, capacity))
+        grown[:self._size, :self._size] = self._covariance[:self._size, :self._size]
+        self._covariance = grown
+
+
+_POSE_ROWS = np.arange(POSE_DIMENSION)
+
+
+def _moved(covariance, a, b, noise):
+    """``F C F^T + W`` for ``F = I + (a, b, 0) e_th^T``; 3x3 symmetric matrices as
+    ``(xx, xy, xth, yy, yth, thth)``."""
+    xx, xy, xt, yy, yt, tt = covariance
+    xt_moved, yt_moved = xt + a * tt, yt + b * tt
+    return (xx + a * xt + a * xt_moved + noise[0], xy + a * yt + b * xt_moved + noise[1],
+            xt_moved + noise[2], yy + b * yt + b * yt_moved + noise[3], yt_moved + noise[4],
+            tt + noise[5])
+
+
+def _observation_transform(gx, gy, spread, landmark_spread, noise):
+    """``A`` (5x5) and ``Cov(B v)`` (5x5) of one observation over (pose, landmark) errors.
+
+    ``G_x = [[-1, 0, gx], [0, -1, gy]]`` (``gx = m_y - y``, ``gy = -(m_x - x)``); the pose
+    gain ``K_x = C_x G_x^T S^-1``, ``S = G_x C_x G_x^T + C_m + Q_w``; the landmark gain
+    ``K_m = C_m (C_m + Q_w)^-1``. ``e_x' = (I - K_x G_x) e_x - K_x e_m - K_x v`` and
+    ``e_m' = e_m - K_m (G_x e_x' + e_m + v)``: ``A = [[A_xx, -K_x], [-K_m G_x A_xx,
+    I - L]]``, ``B = -[K_x; L]`` with ``A_xx = I - K_x G_x``, ``L = K_m (I - G_x K_x)``.
+    Symmetric 3x3 and 2x2 matrices come as ``(xx, xy, xth, yy, yth, thth)`` and
+    ``(xx, xy, yy)``. Written out in floats: numpy's per-call cost dominates at this size.
+
+    Returns
+    -------
+    None
+        When ``S`` or ``C_m + Q_w`` is not positive definite (or not finite).
+    transform, added : list of list of float, 5x5
+    spread : list of float
+        ``C_x - K_x G_x C_x``: the particles' pose spread after the correction.
+    landmark_spread : tuple of float
+        ``(I - K_m) C_m``: the landmark's spread after its EKF update.
+    """
+    c00, c01, c02, c11, c12, c22 = spread
+    m00, m01, m11 = landmark_spread
+    q00, q01, q11 = noise
+    u00, u01, u02 = gx * c02 - c00, gx * c12 - c01, gx * c22 - c02  # U = G_x C_x
+    u10, u11, u12 = gy * c02 - c01, gy * c12 - c11, gy * c22 - c12
+    t00, t01, t11 = m00 + q00, m01 + q01, m11 + q11  # C_m + Q_w
+    s00, s01, s11 = gx * u02 - u00 + t00, gy * u02 - u01 + t01, gy * u12 - u11 + t11  # S
+    det = s00 * s11 - s01 * s01
+    t_det = t00 * t11 - t01 * t01
+    if not (det > 0.0 and t_det > 0.0 and math.isfinite(det) and math.isfinite(t_det)):
+        return None
+    i00, i01, i11 = s11 / det, -s01 / det, s00 / det
+    kx0, ky0, kt0 = u00 * i00 + u10 * i01, u01 * i00 + u11 * i01, u02 * i00 + u12 * i01  # K_x
+    kx1, ky1, kt1 = u00 * i01 + u10 * i11, u01 * i01 + u11 * i11, u02 * i01 + u12 * i11
+    hx, hy, ht = kx0 * gx + kx1 * gy, ky0 * gx + ky1 * gy, kt0 * gx + kt1 * gy
+    # A_xx = I - K_x G_x, with K_x G_x = [[-k_i0, -k_i1, k_i0 gx + k_i1 gy]]
+    a00, a01, a02 = 1.0 + kx0, kx1, -hx
+    a10, a11, a12 = ky0, 1.0 + ky1, -hy
+    a20, a21, a22 = kt0, kt1, 1.0 - ht
+    r00, r01 = 1.0 + kx0 - gx * kt0, kx1 - gx * kt1  # R = I - G_x K_x
+    r10, r11 = ky0 - gy * kt0, 1.0 + ky1 - gy * kt1
+    j00, j01, j11 = t11 / t_det, -t01 / t_det, t00 / t_det
+    n00, n01 = m00 * j00 + m01 * j01, m00 * j01 + m01 * j11
+    n10, n11 = m01 * j00 + m11 * j01, m01 * j01 + m11 * j11
+    l00, l01 = n00 * r00 + n01 * r10, n00 * r01 + n01 * r11  # L = K_m R
+    l10, l11 = n10 * r00 + n11 * r10, n10 * r01 + n11 * r11
+    g0, g1 = n00 * gx + n01 * gy, n10 * gx + n11 * gy  # K_m G_x = [[-n_r0, -n_r1, g_r]]
+    # A_mx = -(K_m G_x) A_xx
+    b00 = n00 * a00 + n01 * a10 - g0 * a20
+    b01 = n00 * a01 + n01 * a11 - g0 * a21
+    b02 = n00 * a02 + n01 * a12 - g0 * a22
+    b10 = n10 * a00 + n11 * a10 - g1 * a20
+    b11 = n10 * a01 + n11 * a11 - g1 * a21
+    b12 = n10 * a02 + n11 * a12 - g1 * a22
+    transform = [[a00, a01, a02, -kx0, -kx1], [a10, a11, a12, -ky0, -ky1],
+                 [a20, a21, a22, -kt0, -kt1], [b00, b01, b02, 1.0 - l00, -l01],
+                 [b10, b11, b12, -l10, 1.0 - l11]]
+    rows = ((kx0, kx1), (ky0, ky1), (kt0, kt1), (l00, l01), (l10, l11))  # -B
+    weighted = [(p * q00 + r * q01, p * q01 + r * q11) for p, r in rows]  # (-B) Q_w
+    added = [[w0 * p + w1 * r for p, r in rows] for w0, w1 in weighted]
+    new_spread = [c00 - (kx0 * u00 + kx1 * u10), c01 - (kx0 * u01 + kx1 * u11),
+                  c02 - (kx0 * u02 + kx1 * u12), c11 - (ky0 * u01 + ky1 * u11),
+                  c12 - (ky0 * u02 + ky1 * u12), c22 - (kt0 * u02 + kt1 * u12)]
+    landmark_after = (m00 - (n00 * m00 + n01 * m01), m01 - (n00 * m01 + n01 * m11),
+                      m11 - (n10 * m01 + n11 * m11))
+    return transform, added, new_spread, landmark_after
+
+
+def _chi_square_quantile(dof, tail):
+    """Upper ``tail`` quantile of the chi-square distribution (Wilson-Hilferty: about 1 %
+    off at a 5 % tail, 10 % high for 2 degrees of freedom at a 1e-6 tail; a gate only)."""
+    z = math.sqrt(2.0) * _inverse_erfc(2.0 * tail)
+    h = 2.0 / (9.0 * dof)
+    return dof * (1.0 - h + z * math.sqrt(h)) ** 3
+
+
+def _inverse_erfc(value):
+    """``x`` with ``erfc(x) = value`` for ``0 < value < 1``, by Newton's method."""
+    x = 1.0
+    for _ in range(50):
+        step = (math.erfc(x) - value) / (-2.0 / math.sqrt(math.pi) * math.exp(-x * x))
+        x -= step
+        if abs(step) < 1e-12:
+            break
+    return x
+
+
+def _block_diagonal(blocks, count):
+    """``(K, 2, 2)`` blocks as one ``(2K, 2K)`` block-diagonal matrix."""
+    result = np.zeros((count, 2, count, 2))
+    index = np.arange(count)
+    result[index, :, index, :] = blocks
+    return result.reshape(2 * count, 2 * count)
+
+
+def _inverse_2x2(matrices):
+    """Inverses of ``(K, 2, 2)`` matrices, written out (numpy's is slow for tiny matrices)."""
+    a, b, c, d = matrices[:, 0, 0], matrices[:, 0, 1], matrices[:, 1, 0], matrices[:, 1, 1]
+    inverse = np.empty_like(matrices)
+    inverse[:, 0, 0], inverse[:, 0, 1], inverse[:, 1, 0], inverse[:, 1, 1] = d, -b, -c, a
+    return inverse / (a * d - b * c)[:, None, None]
+
+
+def _symmetrised(matrix):
+    return 0.5 * (matrix + matrix.T)
