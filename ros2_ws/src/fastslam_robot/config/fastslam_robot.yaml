@@ -7,10 +7,21 @@
     # Robot name used in messages and frames; empty: the last part of the namespace (/robot1 -> robot1).
     robot_id: ""
 
-    # --- the filter (FastSLAM 1.0, report Algorithm 1) ---
+    # --- the filter (FastSLAM, report Algorithm 1; docs/core.md) ---
     num_particles: 100                   # N, particles over the robot's pose
+    proposal: "fastslam1"                # fastslam1 (the report: poses from the motion model) |
+                                         # fastslam2 (from the motion model given the observations)
+    reported_covariance: "error_model"   # covariance of the published pose and landmarks:
+                                         # particles (their spread, the report; far too small once
+                                         # resampling has made them share one past) | error_model
+                                         # (the linearised error covariance of the estimate)
     # R: covariance of the control noise (v1 [m] on d, v2 [rad] on dth), row-major 2x2, per control.
     motion_noise: [0.01, 0.0, 0.0, 0.0003]
+    # R grows with the motion: R(u) = R + diag(motion_noise_per_m) |d| + diag(motion_noise_per_rad) |dth|,
+    # variances [m^2, rad^2] per metre driven and per radian turned (odometry that drifts with the
+    # distance, not the number of controls). Zero: R for every control, as the report.
+    motion_noise_per_m: [0.0, 0.0]
+    motion_noise_per_rad: [0.0, 0.0]
     # Q: covariance [m^2] of an observation's (x, y) in the robot frame, row-major 2x2; used when an
     # observation carries no covariance of its own.
     observation_noise: [0.01, 0.0, 0.0, 0.01]
@@ -20,6 +31,13 @@
     resampler: "systematic"              # systematic (low variance) | multinomial (the report)
     log_weights: true                    # weights in log space; false: linear, as the report
     joseph_form: true                    # Joseph-form covariance update; false: (I - K H) S, as the report
+    # Leave out an observation of a mapped landmark whose innovation lies beyond this chi-square
+    # quantile (2 dof) under the reported covariances (a misread label); counted in status as
+    # observation_outlier. 0: gate nothing (the simulator has no outliers).
+    outlier_gate_probability: 0.0
+    # After this many observations in a row beyond the gate, take the next ones until one falls
+    # inside again (a filter that lost lock takes the map again instead of gating it for good); 0: never.
+    outlier_gate_recovery: 0
     seed: 0                              # seed of the filter's random generator (runs are reproducible)
 
     # --- bad input bounds: inputs beyond them are rejected, counted in status and logged ---
@@ -38,8 +56,10 @@
 
     # --- fusion with the landmark broker ---
     fusion_enabled: true                 # send landmark estimates to the broker and apply fused ones
-    fusion_mode: "information_update"    # replace (the report: particles take the fused estimate) |
-                                         # information_update (add only the other robots' information)
+    fusion_mode: "joint_correction"      # replace (the report: particles take the fused estimate) |
+                                         # information_update (add the other robots' information to
+                                         # each particle's landmark EKF) | joint_correction (move the
+                                         # pose and map along the error model's correlations)
     wait_for_fusion: false               # synchronous runs: finish a step only after the broker answered
     fusion_wait_timeout_s: 2.0           # wall time to wait for the broker before going on alone
     estimates_topic: "/fleet/landmark_estimates"

@@ -50,20 +50,24 @@ MAX_PENDING_OBSERVATIONS = 1000
 # converted observations and the message's header stamp (which the outputs carry).
 PendingObservations = collections.namedtuple(
     'PendingObservations', ('stamp', 'step', 'observations', 'header_stamp'))
-FILTER_PARAMETERS = (  # FastSlamConfig fields set from parameters of the same name
-    'num_particles', 'new_landmark_weight', 'resampling', 'ess_threshold', 'resampler',
-    'log_weights', 'joseph_form', 'max_landmarks', 'max_landmark_id', 'max_observation_range_m',
-    'max_step_distance_m', 'max_step_rotation_rad')
-
-
 def _parameter_table(defaults: FastSlamConfig):
     """(name, default, descriptor) for every parameter; documented again in config/."""
     return [
         ('robot_id', '', descriptor('Robot name used in messages; empty: the namespace')),
         ('num_particles', defaults.num_particles,
          descriptor('Particle count N', integer_range=(1, 100000))),
+        ('proposal', defaults.proposal, descriptor(
+            'fastslam1 (the report: poses from the motion model) or fastslam2 (poses from the '
+            'motion model conditioned on the observations)')),
+        ('reported_covariance', defaults.reported_covariance, descriptor(
+            'Covariance of the published pose and landmarks: particles (their spread, the '
+            'report) or error_model (the linearised error covariance of the estimate)')),
         ('motion_noise', [float(v) for v in np.ravel(defaults.motion_noise)],
          descriptor('R: row-major 2x2 covariance of (d [m], dth [rad]) noise per control')),
+        ('motion_noise_per_m', [float(v) for v in defaults.motion_noise_per_m], descriptor(
+            'Variances [m^2, rad^2] added to R\'s diagonal per metre of |d| of a control')),
+        ('motion_noise_per_rad', [float(v) for v in defaults.motion_noise_per_rad], descriptor(
+            'Variances [m^2, rad^2] added to R\'s diagonal per radian of |dth| of a control')),
         ('observation_noise', [float(v) for v in np.ravel(defaults.observation_noise)],
          descriptor('Q: row-major 2x2 covariance [m^2] of an observation without its own')),
         ('new_landmark_weight', defaults.new_landmark_weight,
@@ -74,6 +78,14 @@ def _parameter_table(defaults: FastSlamConfig):
         ('resampler', defaults.resampler, descriptor('systematic or multinomial')),
         ('log_weights', defaults.log_weights, descriptor('Weights in log space')),
         ('joseph_form', defaults.joseph_form, descriptor('Joseph-form covariance update')),
+        ('outlier_gate_probability', defaults.outlier_gate_probability, descriptor(
+            'Leave out observations of mapped landmarks beyond this chi-square quantile of '
+            'their innovation (counted as observation_outlier); 0 gates nothing',
+            float_range=(0.0, 0.999999))),
+        ('outlier_gate_recovery', defaults.outlier_gate_recovery, descriptor(
+            'After this many observations in a row beyond the gate, take the next ones until '
+            'one falls inside (a filter that lost lock takes the map again); 0 never',
+            integer_range=(0, 1000000))),
         ('max_landmarks', defaults.max_landmarks,
          descriptor('Map capacity; more landmarks are rejected', integer_range=(1, 1000000))),
         ('max_landmark_id', defaults.max_landmark_id,
@@ -99,8 +111,9 @@ def _parameter_table(defaults: FastSlamConfig):
         ('fusion_enabled', True,
          descriptor('Send landmark estimates to the broker and apply fused ones')),
         ('fusion_mode', defaults.external_estimate_mode,
-         descriptor('How fused estimates enter the particles: replace (the report) or '
-                    'information_update')),
+         descriptor('How fused estimates enter the filter: replace (the report), '
+                    'information_update (into each particle\'s landmark EKF) or '
+                    'joint_correction (pose and map along the error model\'s correlations)')),
         ('wait_for_fusion', False, descriptor(
             'Synchronous runs: finish a step only after the broker answered it')),
         ('fusion_wait_timeout_s', 2.0, descriptor(
@@ -132,17 +145,15 @@ class FastSlamNode(Node):
 
     def __init__(self):
         super().__init__('fastslam')
-        declare_parameters(self, _parameter_table(FastSlamConfig()))
+        table = _parameter_table(FastSlamConfig())
+        declare_parameters(self, table)
 
         def value(name):
             return self.get_parameter(name).value
 
         self.robot_id = value('robot_id') or self.get_namespace().strip('/').split('/')[-1]
-        config = FastSlamConfig(
-            motion_noise=tuple(map(tuple, np.reshape(value('motion_noise'), (2, 2)))),
-            observation_noise=tuple(map(tuple, np.reshape(value('observation_noise'), (2, 2)))),
-            external_estimate_mode=value('fusion_mode'),
-            **{name: value(name) for name in FILTER_PARAMETERS}).validate()
+        config = FastSlamConfig.from_node_parameters(
+            {name: value(name) for name, _, _ in table}).validate()
         self.config = config
         self.rng = np.random.default_rng(value('seed'))
         self.initial_pose = (None if value('initial_pose_from_odometry')
@@ -170,7 +181,6 @@ class FastSlamNode(Node):
         self.awaiting_since = None
         self.broker_silent = False  # set after a wait timeout, cleared by the next fused map
         self.fused_step = None  # step of the last fused map accepted
-        self.applied_fused_counts = {}  # landmark id -> fused observation count applied
         self.rejections = collections.Counter()
         self.rejection_log = Throttle()
         self.steps_processed = 0
@@ -288,17 +298,14 @@ class FastSlamNode(Node):
             return
         self.broker_silent = False
         self.fused_step = msg.step
-        for landmark_id, mean, covariance, count, robots in conversions.external_estimates(msg):
-            if self.robot_id not in robots or self.applied_fused_counts.get(landmark_id) == count:
-                continue
+        mine = [entry for entry in conversions.external_estimates(msg)
+                if self.robot_id in entry[4]]
+        if mine:
+            ids, means, covariances, counts, _ = zip(*mine)
             try:
-                self.slam.apply_external_estimate(landmark_id, mean, covariance,
-                                                  mode=self.config.external_estimate_mode)
+                self.fused_applied += self.slam.apply_fused_map(ids, means, covariances, counts)
             except InvalidInputError as error:
                 self.reject('fused_' + error.reason, error)
-                continue
-            self.applied_fused_counts[landmark_id] = count
-            self.fused_applied += 1
         if self.awaiting_fused_step is not None and msg.step >= self.awaiting_fused_step:
             self.round_trip_ms = 1e3 * (time.monotonic() - self.estimates_sent_at)
             self.finish_step()
@@ -365,10 +372,19 @@ class FastSlamNode(Node):
         self.predict_to(stamp)
         self.last_observation_stamp, self.last_observation_time = stamp, header_stamp
         try:
-            self.slam.update(observations)
+            result = self.slam.update(observations)
         except InvalidInputError as error:
             self.reject(error.reason, error)
             observations = None
+        else:
+            for landmark_id in result.gated_landmarks:
+                self.reject('observation_outlier', f'landmark {landmark_id} beyond the gate')
+            if result.ungated_landmarks:
+                self.get_logger().warning(
+                    f'step {step}: took {len(result.ungated_landmarks)} observation(s) beyond '
+                    f'the gate (landmarks {list(result.ungated_landmarks)}) after '
+                    f'{self.slam.config.outlier_gate_recovery} in a row were left out',
+                    throttle_duration_sec=LOG_THROTTLE_S)
         self.last_result = self.slam.resample_if_needed()
         self.degenerate_recoveries += int(self.last_result.degenerate_weights_recovered)
         self.last_step = step
