@@ -45,7 +45,7 @@ from .launcher import Launcher, executable
 from .stepping import robot_stepping_parameters
 
 FUSION_CHOICES = ('none', 'mean', 'inverse_covariance', 'covariance_intersection')
-FUSION_MODES = ('information_update', 'replace')
+FUSION_MODES = ('joint_correction', 'information_update', 'replace')
 READY_TOPIC = '/recorder/ready'
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
 FUSED_TOPIC = '/fleet/fused_landmarks'
@@ -116,7 +116,7 @@ def parse_args(argv):
                         help='broker strategy, none: robots alone (default '
                              'covariance_intersection, or the replayed run\'s)')
     parser.add_argument('--fusion-mode', choices=FUSION_MODES, default=None,
-                        help='how robots apply fused estimates (default information_update)')
+                        help='how robots apply fused estimates (default joint_correction)')
     parser.add_argument('--mode', choices=('synchronous', 'free_running'),
                         default='synchronous', help='stepping (default %(default)s)')
     parser.add_argument('--rate-hz', type=float, default=0.0,
@@ -192,7 +192,7 @@ class RunPlan:
         self.particles = options.particles or previous.get('particles', 100)
         self.fusion = options.fusion or previous.get('fusion', 'covariance_intersection')
         self.fusion_mode = options.fusion_mode or previous.get('fusion_mode',
-                                                               'information_update')
+                                                               'joint_correction')
         self.previous_robot_parameters = previous.get('robot_parameters', {})
         self.node_prefixes = self.parse_node_prefixes(options.node_prefix, options.netns)
         self.external = self.parse_external(options.external)

@@ -62,9 +62,9 @@ def generate_launch_description():
         DeclareLaunchArgument('strategy', default_value='covariance_intersection',
                               description='none | mean | inverse_covariance | '
                                           'covariance_intersection'),
-        DeclareLaunchArgument('fusion_mode', default_value='information_update',
-                              description='How robots apply fused estimates: replace | '
-                                          'information_update'),
+        DeclareLaunchArgument('fusion_mode', default_value='joint_correction',
+                              description='How robots apply fused estimates: '
+                                          'joint_correction | information_update | replace'),
         DeclareLaunchArgument('num_particles', default_value='100'),
         DeclareLaunchArgument('seed', default_value='',
                               description="Run seed, as run_scenario --seed; empty: the "
