@@ -11,6 +11,7 @@
   <exec_depend>fastslam_util</exec_depend>
   <exec_depend>fastslam_sim</exec_depend>
   <exec_depend>fastslam_bag</exec_depend>
+  <exec_depend>fastslam_mrclam</exec_depend>
   <exec_depend>fastslam_robot</exec_depend>
   <exec_depend>landmark_broker</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

@@ -25,6 +25,7 @@ setup(
             'run_experiment = fastslam_bringup.run_experiment:main',
             'evaluate_run = fastslam_bringup.evaluate_run:main',
             'experiment_report = fastslam_bringup.experiment_report:main',
+            'offline_run = fastslam_bringup.offline:main',
         ],
     },
 )

@@ -65,7 +65,7 @@ run) and ``stepping_s`` [s] (stepping only, without start-up).
 import json
 import math
 import re
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -320,6 +320,19 @@ class RunSeries:
                                in self.first_sightings().items() if len(by_robot) >= 2),
                         dtype=np.int64)
 
+    def poses_between(self, first_step, end_step=None):
+        """The series with each robot's poses of steps in ``[first_step, end_step)`` only
+        (the maps stay the run's): pose metrics over a part of a run."""
+        def part(robot):
+            keep = (robot.steps >= first_step) & (
+                True if end_step is None else robot.steps < end_step)
+            return replace(
+                robot, steps=robot.steps[keep], stamps_s=robot.stamps_s[keep],
+                true_poses=robot.true_poses[keep], estimated_poses=robot.estimated_poses[keep],
+                pose_covariances=robot.pose_covariances[keep])
+        return replace(self, robots={name: part(robot)
+                                                 for name, robot in self.robots.items()})
+
     @property
     def first_common_landmark_step(self):
         """First step a robot observes a landmark another robot observed at that step or
@@ -416,6 +429,52 @@ def _robot_series(landmark_ids, landmark_positions, truth, estimates, maps, firs
     )
 
 
+class RunRecords:
+    """What a run's topics say, per robot, gathered for :meth:`series`.
+
+    Filled by :func:`read_run` from a bag, or by anything that runs the cores without one
+    (:mod:`fastslam_bringup.offline`). Stamps are integer nanoseconds.
+    """
+
+    def __init__(self):
+        self.truth, self.estimates, self.maps = {}, {}, {}
+        self.first_seen, self.step_of_stamp = {}, {}
+
+    def add_truth(self, robot, stamp_ns, pose):
+        """A true pose ``(x, y, yaw)``."""
+        self.truth.setdefault(robot, []).append((stamp_ns, tuple(pose)))
+
+    def add_estimate(self, robot, stamp_ns, pose, covariance):
+        """An estimated pose ``(x, y, yaw)`` with its (3, 3) covariance."""
+        self.estimates.setdefault(robot, {})[stamp_ns] = (tuple(pose), covariance)
+
+    def add_map(self, robot, step, stamp_ns, ids, means, covariances):
+        """A robot's whole map after ``step``: ids (L,), means (L, 2), covariances (L, 2, 2)."""
+        self.maps.setdefault(robot, {})[int(step)] = (ids, means, covariances)
+        self.step_of_stamp.setdefault(robot, {})[stamp_ns] = int(step)
+
+    def add_observations(self, robot, step, stamp_ns, landmark_ids):
+        """The landmarks a robot observed in ``step``."""
+        seen = self.first_seen.setdefault(robot, {})
+        for landmark_id in landmark_ids:
+            seen.setdefault(int(landmark_id), int(step))
+        self.step_of_stamp.setdefault(robot, {})[stamp_ns] = int(step)
+
+    def series(self, true_ids, true_positions, message_counts=None, bag_duration_s=0.0):
+        """The :class:`RunSeries` of the records against the true map (any order)."""
+        order = np.argsort(true_ids, kind='stable')
+        landmark_ids = np.asarray(true_ids)[order]
+        landmark_positions = np.asarray(true_positions, dtype=np.float64)[order]
+        robots = {name: _robot_series(landmark_ids, landmark_positions, self.truth[name],
+                                      self.estimates.get(name, {}), self.maps.get(name, {}),
+                                      self.first_seen.get(name, {}),
+                                      self.step_of_stamp.get(name, {}))
+                  for name in sorted(self.truth)}
+        return RunSeries(landmark_ids=landmark_ids, landmark_positions=landmark_positions,
+                         robots=robots, message_counts=dict(sorted((message_counts or {}).items())),
+                         bag_duration_s=bag_duration_s)
+
+
 def read_run(bag_path):
     """Read a run's bag into a :class:`RunSeries`.
 
@@ -436,7 +495,7 @@ def read_run(bag_path):
     bag_path = Path(bag_path)
     log_times = []
     true_map = None
-    truth, estimates, maps, first_seen, step_of_stamp = {}, {}, {}, {}, {}
+    records = RunRecords()
     counts, messages = _read_bag(
         bag_path, lambda topic: topic == TRUE_MAP_TOPIC or ROBOT_TOPIC.match(topic) is not None)
     for topic, msgtype, log_time_ns, msg in messages:
@@ -450,34 +509,23 @@ def read_run(bag_path):
         robot, kind = robot_topic.groups()
         stamp = stamp_to_nanoseconds(msg.header.stamp)
         if kind == 'ground_truth':
-            truth.setdefault(robot, []).append((stamp, _pose_xyyaw(msg.pose)))
+            records.add_truth(robot, stamp, _pose_xyyaw(msg.pose))
         elif kind == 'pose':
             covariance = np.asarray(msg.pose.covariance, dtype=np.float64).reshape(6, 6)
-            estimates.setdefault(robot, {})[stamp] = (
-                _pose_xyyaw(msg.pose.pose),
-                covariance[np.ix_(POSE_COVARIANCE_INDICES, POSE_COVARIANCE_INDICES)])
+            records.add_estimate(robot, stamp, _pose_xyyaw(msg.pose.pose), covariance[
+                np.ix_(POSE_COVARIANCE_INDICES, POSE_COVARIANCE_INDICES)])
         elif kind == 'landmarks':
-            maps.setdefault(robot, {})[int(msg.step)] = _estimates(msg)
-            step_of_stamp.setdefault(robot, {})[stamp] = int(msg.step)
+            records.add_map(robot, msg.step, stamp, *_estimates(msg))
         else:
-            seen = first_seen.setdefault(robot, {})
-            for observation in msg.observations:
-                seen.setdefault(int(observation.landmark_id), int(msg.step))
-            step_of_stamp.setdefault(robot, {})[stamp] = int(msg.step)
+            records.add_observations(robot, msg.step, stamp,
+                                     [o.landmark_id for o in msg.observations])
     if true_map is None:
         raise EvaluationError(f'{bag_path}: no true map ({TRUE_MAP_TOPIC}) in the bag')
-    if not truth:
+    if not records.truth:
         raise EvaluationError(f'{bag_path}: no robot ground truth (/<robot>/ground_truth) '
                               'in the bag')
-    order = np.argsort(true_map[0], kind='stable')
-    landmark_ids, landmark_positions = true_map[0][order], true_map[1][order]
-    robots = {name: _robot_series(landmark_ids, landmark_positions, truth[name],
-                                  estimates.get(name, {}), maps.get(name, {}),
-                                  first_seen.get(name, {}), step_of_stamp.get(name, {}))
-              for name in sorted(truth)}
-    return RunSeries(landmark_ids=landmark_ids, landmark_positions=landmark_positions,
-                     robots=robots, message_counts=dict(sorted(counts.items())),
-                     bag_duration_s=(log_times[-1] - log_times[0]) * 1e-9)
+    return records.series(true_map[0], true_map[1], counts,
+                          (log_times[-1] - log_times[0]) * 1e-9)
 
 
 # ---------------------------------------------------------------- series.npz on disk

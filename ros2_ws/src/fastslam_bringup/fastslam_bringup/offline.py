@@ -1,0 +1,297 @@
+"""The estimation of a synchronous run without DDS: every robot's core and the broker's.
+
+    ros2 run fastslam_bringup offline_run --scenario paper_two_robots --seeds 1,2,3,4,5
+    ros2 run fastslam_bringup offline_run --mrclam path/to/MRCLAM_Dataset7 --seeds 0
+
+A synchronous run (``run_scenario``) is deterministic: in each step every robot predicts
+through its odometry, updates with its observations and resamples, reports the landmarks
+it observed to the broker, the broker fuses the step once every robot reported it, and
+each robot applies the fused map before its next step. This module does exactly that with
+the cores (FastSLAM, broker) and the nodes' conversions, in one process: the same
+estimates, bit for bit, as a recorded run with the same options (tested), evaluated by
+:mod:`fastslam_bringup.evaluation`, in seconds instead of minutes. It serves experiments
+over many seeds and configurations (docs/consistency.md) and the consistency tests. It is
+not a node: nothing here is published.
+"""
+import argparse
+import ast
+import dataclasses
+import sys
+import time
+
+import numpy as np
+from fastslam_robot import conversions as robot_conversions
+from fastslam_robot.core import FastSlam, FastSlamConfig, InvalidInputError
+from fastslam_robot.core.odometry import OdometryTrack
+from fastslam_sim import conversions as sim_conversions
+from fastslam_sim.core.models import motion_step
+from fastslam_sim.core.scenario import load_scenario, robot_filter_seed, shipped_scenario_path
+from fastslam_sim.core.world import World
+from landmark_broker.core.broker import BrokerConfig, LandmarkBroker
+from std_msgs.msg import Header
+
+from . import evaluation
+
+START_TIME_S = 1.0  # the simulator's start_time_s default
+SUMMARY_KEYS = ('pose_rmse_m', 'shared_landmark_rmse_m', 'landmark_rmse_m', 'pose_nees_mean',
+                'pose_nees_within_95', 'landmark_nees_mean', 'landmark_nees_within_95')
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotStep:
+    """One robot's inputs of one step.
+
+    Attributes
+    ----------
+    odometry : list of (float, tuple)
+        Odometry samples (stamp [s], (x, y, th)) up to the step's end.
+    stamp_s : float
+        The observations' stamp [s].
+    observations : fastslam_robot.core.Observations
+    true_pose : tuple of float
+        (x, y, th) at ``stamp_s``.
+    """
+
+    odometry: list
+    stamp_s: float
+    observations: object
+    true_pose: tuple
+
+
+def run_pipeline(robots, steps, true_map, strategy='covariance_intersection'):
+    """Run the cores over ``steps`` as a synchronous run would; return its RunSeries.
+
+    Parameters
+    ----------
+    robots : dict of str to (FastSlamConfig, int, (float, tuple))
+        Per robot: its filter configuration, filter seed and first odometry sample
+        (stamp [s], pose), which sets its start, as in the node.
+    steps : iterable of dict of str to RobotStep
+        Each step's inputs per robot.
+    true_map : (numpy.ndarray, numpy.ndarray)
+        Landmark ids (L,) and positions (L, 2) [m].
+    strategy : str
+        The broker's, or ``'none'``: robots alone.
+
+    Returns
+    -------
+    evaluation.RunSeries
+        With ``message_counts`` holding, per robot, ``fused_rejected`` (fused maps the
+        robot rejected) under ``/<robot>/fused_rejected``.
+    """
+    names = list(robots)
+    filters, tracks, rejected = {}, {}, {}
+    for name, (config, seed, (stamp, pose)) in robots.items():
+        tracks[name] = OdometryTrack(config.max_step_distance_m, config.max_step_rotation_rad)
+        tracks[name].add(stamp, pose)
+        filters[name] = FastSlam(config, np.random.default_rng(seed), initial_pose=pose)
+        rejected[name] = 0
+    broker = (None if strategy == 'none' else
+              LandmarkBroker(BrokerConfig(strategy=strategy, allowed_robots=tuple(names))))
+    records = evaluation.RunRecords()
+    for step, inputs in enumerate(steps):
+        for name in names:
+            slam, robot_step = filters[name], inputs[name]
+            for stamp, pose in robot_step.odometry:
+                tracks[name].add(stamp, pose)
+            for control in tracks[name].controls_until(robot_step.stamp_s):
+                slam.predict(control)
+            slam.update(robot_step.observations)
+            slam.resample_if_needed()
+            stamp_ns = round(robot_step.stamp_s * 1e9)
+            records.add_truth(name, stamp_ns, robot_step.true_pose)
+            records.add_estimate(name, stamp_ns, *slam.pose_estimate())
+            estimates = slam.landmark_estimates()
+            records.add_map(name, step, stamp_ns, estimates.ids, estimates.means,
+                            estimates.covariances)
+            records.add_observations(name, step, stamp_ns, robot_step.observations.ids)
+            if broker is not None:
+                observed = slam.landmark_estimates(np.unique(robot_step.observations.ids))
+                broker.receive(name, step, robot_step.stamp_s, robot_step.stamp_s, observed.ids,
+                               observed.means, observed.covariances,
+                               observed.observation_counts)
+        if broker is None:
+            continue
+        fused = broker.fuse(robot_step.stamp_s)
+        for name in names:
+            rejected[name] += apply_fused_map(filters[name], name, fused)
+    counts = {f'/{name}/fused_rejected': rejected[name] for name in names}
+    return records.series(*true_map, counts)
+
+
+def apply_fused_map(slam, robot_id, fused):
+    """Apply a fused map as the robot node does; return 1 if the filter rejected it."""
+    mine = [entry for entry in fused.values() if robot_id in entry.contributors]
+    if not mine:
+        return 0
+    try:
+        slam.apply_fused_map([e.landmark_id for e in mine], [e.mean for e in mine],
+                             [e.covariance for e in mine], [e.observation_count for e in mine])
+    except InvalidInputError:
+        return 1
+    return 0
+
+
+def scenario_run(scenario_name, seed, particles=100, strategy='covariance_intersection',
+                 parameters=None, overrides=None):
+    """A synchronous simulated run of a shipped scenario (or scenario file).
+
+    ``parameters``: FastSLAM node parameters beside those ``run_scenario`` gives (the
+    scenario's noise, ``num_particles``, the seed); ``overrides``: FastSlamConfig fields.
+    """
+    path = scenario_name if scenario_name.endswith(('.yaml', '.yml')) else (
+        shipped_scenario_path(scenario_name))
+    scenario = load_scenario(path)
+    robots = {}
+    for index, spec in enumerate(scenario.robots):
+        node_parameters = {**(parameters or {}), **scenario.filter_noise_parameters(),
+                           'num_particles': particles}
+        config = dataclasses.replace(FastSlamConfig.from_node_parameters(node_parameters),
+                                     **(overrides or {})).validate()
+        start = _odometry_sample(np.array(spec.start_pose, dtype=float), (0.0, 0.0),
+                                 scenario.step_period_s)
+        robots[spec.name] = (config, robot_filter_seed(seed, index), (START_TIME_S, start))
+    return run_pipeline(robots, _scenario_steps(scenario, World(scenario, seed=seed)),
+                        (scenario.landmark_ids, scenario.landmark_positions), strategy)
+
+
+def _odometry_sample(pose, control, period):
+    """The pose a robot reads from the simulator's odometry message of ``pose``."""
+    message = sim_conversions.odometry_message(pose, control, period, Header(), '')
+    return robot_conversions.odometry_sample(message)[1]
+
+
+def _scenario_steps(scenario, world):
+    odometry = {spec.name: np.array(spec.start_pose, dtype=float) for spec in scenario.robots}
+    for k in range(scenario.steps):
+        t = START_TIME_S + (k + 1) * scenario.step_period_s
+        inputs = {}
+        for name, step in world.step().items():
+            # The simulator integrates the commanded control, noise-free, as its odometry.
+            odometry[name] = motion_step(odometry[name], step.control, np.zeros(2))
+            message = sim_conversions.observations_message(name, k, step.observed_ids,
+                                                            step.observed_xy, Header())
+            inputs[name] = RobotStep(
+                [(t, _odometry_sample(odometry[name], step.control, scenario.step_period_s))],
+                t, robot_conversions.observations_from_message(message), tuple(step.true_pose))
+        yield inputs
+
+
+def mrclam_run(dataset_dir, seed=0, particles=100, strategy='covariance_intersection',
+               config_path=None, robots=None, overrides=None):
+    """A synchronous replay of an MRCLAM dataset as its import and ``--replay`` would run.
+
+    The conversion and every robot's node parameters come from ``config_path`` (default:
+    fastslam_mrclam's config/mrclam.yaml), as ``import_mrclam`` writes them.
+    """
+    from fastslam_mrclam import import_mrclam, mrclam
+    config_path = config_path or import_mrclam.default_config_path()
+    config = import_mrclam.load_config(config_path)
+    dataset = mrclam.load_dataset(dataset_dir, mrclam.parse_robot_selection(robots)
+                                  if robots else None)
+    conversion = mrclam.convert(dataset, import_mrclam.conversion_options(config, config_path))
+    parameters = import_mrclam.robot_parameters(config, list(conversion.robots))
+    setups = {}
+    for index, (name, robot) in enumerate(conversion.robots.items()):
+        node_parameters = {**parameters[name], 'num_particles': particles}
+        filter_config = dataclasses.replace(FastSlamConfig.from_node_parameters(node_parameters),
+                                            **(overrides or {})).validate()
+        setups[name] = (filter_config, robot_filter_seed(seed, index),
+                        (robot.odometry_ns[0] * 1e-9, tuple(robot.odometry_poses[0])))
+    return run_pipeline(setups, _mrclam_steps(conversion),
+                        (conversion.landmark_ids, conversion.landmark_positions), strategy)
+
+
+def _mrclam_steps(conversion):
+    from fastslam_mrclam import mrclam
+    from fastslam_robot.core import Observations
+    truth = {name: mrclam.interpolate_poses(conversion.step_ends_ns, robot.ground_truth_ns,
+                                            robot.ground_truth)
+             for name, robot in conversion.robots.items()}
+    rows = {name: 1 for name in conversion.robots}  # the first sample set the start
+    for k, end in enumerate(conversion.step_ends_ns.tolist()):
+        inputs = {}
+        for name, robot in conversion.robots.items():
+            first = rows[name]
+            rows[name] = int(np.searchsorted(robot.odometry_ns, end, side='right'))
+            odometry = [(stamp * 1e-9, tuple(pose)) for stamp, pose in zip(
+                robot.odometry_ns[first:rows[name]].tolist(),
+                robot.odometry_poses[first:rows[name]])]
+            ids, xy, covariances = robot.landmark_observations.entries(k)
+            inputs[name] = RobotStep(odometry, end * 1e-9,
+                                     Observations(ids=ids, xy=xy, covariances=covariances),
+                                     tuple(truth[name][k]))
+        yield inputs
+
+
+def summary_rows(series):
+    """Per robot, the summary values of SUMMARY_KEYS (NaN where undefined)."""
+    summary = evaluation.summarize(series)
+    return {name: [np.nan if robot[key] is None else robot[key] for key in SUMMARY_KEYS]
+            for name, robot in summary['robots'].items()}
+
+
+def _line(values):
+    return ('pose_rmse_m={:.3f} shared_landmark_rmse_m={:.3f} landmark_rmse_m={:.3f} '
+            'pose_nees_mean={:.2f} pose_nees_within_95={:.3f} landmark_nees_mean={:.2f} '
+            'landmark_nees_within_95={:.3f}'.format(*values))
+
+
+def _field_value(text):
+    name, _, value = text.partition('=')
+    if not value:
+        raise argparse.ArgumentTypeError(f'expected field=value, got {text!r}')
+    try:
+        return name, ast.literal_eval(value)
+    except (ValueError, SyntaxError):
+        return name, value  # a bare word: a string
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog='offline_run', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument('--scenario', default='paper_two_robots',
+                        help='shipped scenario name or file (default %(default)s)')
+    source.add_argument('--mrclam', metavar='DATASET_DIR', help='replay an MRCLAM dataset')
+    parser.add_argument('--seeds', default='1,2,3,4,5', help='run seeds (default %(default)s)')
+    parser.add_argument('--particles', type=int, default=100)
+    parser.add_argument('--fusion', default='covariance_intersection',
+                        help='broker strategy, or none (default %(default)s)')
+    parser.add_argument('--set', type=_field_value, action='append', default=[],
+                        metavar='FIELD=VALUE', help='override a FastSlamConfig field '
+                        '(a Python literal, e.g. proposal=fastslam2 or ess_threshold=0.3)')
+    parser.add_argument('--config', help='with --mrclam: the mrclam.yaml to convert and run '
+                        'with (default: the package\'s)')
+    parser.add_argument('--robots', help='with --mrclam: robots to run, e.g. 1,3 (default all)')
+    parser.add_argument('--split-step', type=int, metavar='K',
+                        help='also print the pose figures of steps < K and >= K (part=before, '
+                        'part=after; the landmark figures stay those of the final map)')
+    options = parser.parse_args(argv)
+    overrides = dict(options.set)
+    parts = {'whole': (0, None)}
+    if options.split_step is not None:
+        parts.update(before=(0, options.split_step), after=(options.split_step, None))
+    rows = {part: [] for part in parts}
+    for seed in map(int, options.seeds.split(',')):
+        started = time.perf_counter()
+        if options.mrclam:
+            series = mrclam_run(options.mrclam, seed, options.particles, options.fusion,
+                                options.config, options.robots, overrides=overrides)
+        else:
+            series = scenario_run(options.scenario, seed, options.particles, options.fusion,
+                                  overrides=overrides)
+        for part, (first, end) in parts.items():
+            label = '' if part == 'whole' else f' part={part}'
+            for name, values in summary_rows(series.poses_between(first, end)).items():
+                rows[part].append(values)
+                print(f'offline seed={seed} robot={name}{label} {_line(values)}', flush=True)
+        print(f'# seed {seed}: {time.perf_counter() - started:.1f} s', flush=True)
+    for part, values in rows.items():
+        label = '' if part == 'whole' else f' part={part}'
+        print(f'offline mean{label} {_line(np.nanmean(np.array(values, dtype=float), axis=0))}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
