@@ -11,7 +11,9 @@ TOOLS = Path(__file__).resolve().parents[1] / 'tools'
 NUMBER = r'-?\d+(\.\d+)?'
 CORE_LINES = [
     *(rf'fastslam_core N={n} landmarks=24 ms_per_step={NUMBER} speedup_vs_reference={NUMBER}'
-      for n in (10, 100, 1000, 10000)),
+      + (rf' target_ms={NUMBER}' if n in (100, 1000) else '') for n in (10, 100, 1000, 10000)),
+    *(rf'fastslam_core_variant {name} N={n} ms_per_step={NUMBER}'
+      for name in ('fastslam2', 'particles_covariance') for n in (100, 1000)),
     rf'fastslam_core N=10000 peak_memory_mb={NUMBER} \(tracemalloc, 500 steps, \d+ landmarks mapped\)',
     *(rf'fastslam_core_growth_with_N N={a}->{b} cost_ratio={NUMBER} exponent={NUMBER}'
       for a, b in ((10, 100), (100, 1000), (1000, 10000))),
@@ -39,9 +41,6 @@ BENCHMARKS = {
     'bench_fusion_loop.py': ([], FUSION_LOOP_LINES, 300),
     'bench_recorder.py': (['--domain-id', '{ROS_DOMAIN_ID}'], RECORDER_LINES, 300),
 }
-# bench_fastslam_core's map-size section feeds landmark ids 100000.. to a core that rejects
-# ids above max_landmark_id (65535): the rewrite of the core on main fixes the benchmark.
-KNOWN_CRASH = {'bench_fastslam_core.py': 'landmark_id_out_of_range'}
 
 
 def test_every_benchmark_is_run_here():
@@ -55,13 +54,6 @@ def test_benchmark_runs_in_quick_mode_and_prints_its_figures(script, ros_env):
     result = subprocess.run([sys.executable, str(TOOLS / script), '--quick', *arguments],
                             env=ros_env, capture_output=True, text=True, timeout=timeout_s)
     lines = result.stdout.splitlines()
-    if result.returncode != 0 and KNOWN_CRASH.get(script, '\0') in result.stderr:
-        # The lines printed before the crash are as they must be.
-        printed = [p for p in patterns if any(re.fullmatch(p, line) for line in lines)]
-        assert printed == patterns[:len(printed)] and printed, result.stdout
-        pytest.xfail(f'{script} crashes after {len(printed)} of its {len(patterns)} figure '
-                     f'lines, fixed by the FastSLAM core rewrite on main: '
-                     f'{result.stderr.strip().splitlines()[-1]}')
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-3000:]
     figures = iter(lines)
     for pattern in patterns:  # each line, in this order, others allowed in between

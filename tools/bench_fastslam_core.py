@@ -9,7 +9,9 @@ with the scenario's R and Q. Output, one line per particle count::
 
 ``ms_per_step`` is the median wall time of ``FastSlam.step`` over the 500 steps. The slow
 twin (``fastslam_robot.core.reference``) runs all 500 steps, except for N=10000 (the first
-10); the ratio compares the medians of the two over those same steps.
+10); the ratio compares the medians of the two over those same steps. Lines
+``fastslam_core_variant`` give the same for FastSLAM 2.0 and for the filter without its error
+model (covariances of the particles, as the report), beside the default.
 Then the peak memory of the N=10000 run (tracemalloc, a separate pass) and how the cost
 grows with N and with the number of landmarks. The source trees are put first on
 ``sys.path``, so the working tree is measured.
@@ -34,6 +36,14 @@ from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path  # n
 from fastslam_sim.core.world import simulate  # noqa: E402
 
 PARTICLE_COUNTS = (10, 100, 1000, 10000)
+# Targets of the default configuration [ms per step] (printed beside the figures).
+TARGET_MS = {100: 0.3, 1000: 1.5}
+VARIANTS = {
+    'fastslam2': dict(proposal='fastslam2'),
+    'particles_covariance': dict(reported_covariance='particles',
+                                 external_estimate_mode='information_update'),
+}
+VARIANT_PARTICLES = (100, 1000)
 # Steps the slow twin runs (it needs about 0.13 ms per particle and step here).
 REFERENCE_STEPS = {10: 500, 100: 500, 1000: 500, 10000: 10}
 QUICK_REFERENCE_STEPS = {10: 500, 100: 100, 1000: 20, 10000: 3}
@@ -130,9 +140,17 @@ def main():
             reference_steps)
         medians[n] = np.median(fast_times)
         speedup = np.median(slow_times) / np.median(fast_times[:reference_steps])
+        target = f' target_ms={TARGET_MS[n]}' if n in TARGET_MS else ''
         print(f'fastslam_core N={n} landmarks={len(scenario.landmark_ids)} '
-              f'ms_per_step={1e3 * medians[n]:.4f} speedup_vs_reference={speedup:.1f}',
+              f'ms_per_step={1e3 * medians[n]:.4f} speedup_vs_reference={speedup:.1f}{target}',
               flush=True)
+    for name, fields in VARIANTS.items():
+        for n in VARIANT_PARTICLES:
+            times, _ = step_times(FastSlam(filter_config(scenario, n, **fields),
+                                           np.random.default_rng(args.filter_seed),
+                                           run.start_pose), run)
+            print(f'fastslam_core_variant {name} N={n} ms_per_step={1e3 * np.median(times):.4f}',
+                  flush=True)
 
     n = PARTICLE_COUNTS[-1]
     tracemalloc.start()
@@ -164,7 +182,7 @@ def main():
         slam = FastSlam(filter_config(scenario, n), np.random.default_rng(args.filter_seed),
                         run.start_pose)
         for extra in range(count - len(scenario.landmark_ids)):
-            slam.apply_external_estimate(100000 + extra, (50.0 + extra, 50.0), np.eye(2) * 0.01)
+            slam.apply_external_estimate(1000 + extra, (50.0 + extra, 50.0), np.eye(2) * 0.01)
         times, resampled = step_times(slam, run)
         print(f'fastslam_core_growth_with_map N={n} landmarks={count} '
               f'observations_per_step={run.mean_observations:.2f} '
