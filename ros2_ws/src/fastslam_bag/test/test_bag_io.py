@@ -238,7 +238,11 @@ def test_recover_keeps_every_message_of_the_complete_chunks(written_bag, tmp_pat
     with open(written_bag / 'run.mcap', 'rb') as file:
         chunks = make_reader(file).get_summary().chunk_indexes
     chunks_end = max(index.chunk_start_offset + index.chunk_length for index in chunks)
-    broken = broken_copy(written_bag, tmp_path, int(chunks_end * fraction))
+    # Cut inside the chunk at that fraction of the file (a cut at a record's boundary would
+    # leave a file that merely ends without footer).
+    chunk = next(index for index in sorted(chunks, key=lambda c: c.chunk_start_offset)
+                 if index.chunk_start_offset + index.chunk_length > chunks_end * fraction)
+    broken = broken_copy(written_bag, tmp_path, chunk.chunk_start_offset + chunk.chunk_length // 2)
     expected = messages_in_complete_chunks(broken / 'broken.mcap')
     output = tmp_path / 'recovered'
 
