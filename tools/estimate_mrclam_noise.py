@@ -1,6 +1,7 @@
 """Estimate the odometry and measurement noise of an MRCLAM dataset against its ground truth.
 
-    python tools/estimate_mrclam_noise.py [DATASET_DIR] [--write] [--filter-check]
+    python tools/estimate_mrclam_noise.py [DATASET_DIR] [--write | --write-to FILE]
+        [--fit-span A,B | --fit-until-s S]
 
 Prints the figures behind ros2_ws/src/fastslam_mrclam/config/mrclam.yaml and, with --write,
 rewrites that file with them (its comments say how each value was chosen). DATASET_DIR
@@ -34,10 +35,13 @@ Measurements
     ``a + b r`` over 1 m range bins (weighted by count), the bearing's is the inlier
     standard deviation. Robot-to-robot sightings are compared with the seen robot's
     true position and printed for information.
---filter-check
-    Runs the FastSLAM core (fastslam_robot, as the node would) offline over the first
-    300 s of each robot with the chosen parameters and prints pose RMSE against dead
-    reckoning; a check, not a fit.
+--fit-span A,B, --fit-until-s S
+    Fit on part of the data only: the rows (odometry, ground truth, measurements) whose time
+    lies in fractions ``[A, B)`` of the step grid's span (the robots' common odometry span,
+    as import_mrclam lays it), or in its first S seconds. Fitting on one part (e.g.
+    ``--fit-span 0,0.5``) and evaluating on another is how the figures are checked to
+    transfer. Every figure printed (and written) is then of that part.
+How the filter does with these figures: ``offline_run --mrclam`` (docs/mrclam.md).
 """
 import argparse
 import dataclasses
@@ -48,26 +52,63 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO / 'ros2_ws' / 'src' / package)
-                for package in ('fastslam_util', 'fastslam_mrclam', 'fastslam_robot')]
+                for package in ('fastslam_util', 'fastslam_mrclam')]
 
-from fastslam_robot.core import FastSlam, FastSlamConfig, Observations  # noqa: E402
-from fastslam_robot.core.odometry import OdometryTrack  # noqa: E402
 from fastslam_mrclam import mrclam  # noqa: E402
 from fastslam_util.rules import wrap_angle  # noqa: E402
 
 DEFAULT_DATASET = REPO.parent / 'shared' / 'datasets' / 'mrclam' / 'MRCLAM_Dataset7'
 CONFIG_PATH = REPO / 'ros2_ws' / 'src' / 'fastslam_mrclam' / 'config' / 'mrclam.yaml'
-# Input bounds of the robot nodes on this data: written into CONFIG_PATH, used offline.
+# Input bounds of the robot nodes on this data, written into CONFIG_PATH.
 NODE_BOUNDS = dict(max_observation_range_m=12.0, max_step_distance_m=0.5,
                    max_step_rotation_rad=1.0)
 WINDOWS = (1, 13, 67, 335, 670)  # increments: one, one 0.2 s step, ~1 s, ~5 s, ~10 s
 CHOSEN_WINDOW = 335
+# The node's motion noise is the fitted motion model times this (config_text; docs/mrclam.md).
+MOTION_NOISE_MARGIN = 1.5
+GATE_PROBABILITY = 0.999
+GATE_RECOVERY = 5
 MAX_INCREMENT_S = 0.1  # increments across longer odometry gaps are left out of the statistics
 OUTLIER_SIGMAS = 5.0
 RANGE_BINS_M = np.arange(0.0, 10.0, 1.0)
 MIN_BIN_COUNT = 50
 LAGS_S = np.round(np.arange(0.0, 0.41, 0.02), 2)  # candidate lags behind the commands [s]
 FIT_WINDOW_S = 1.0
+
+
+def dataset_span(dataset, start_fraction=0.0, end_fraction=1.0, until_s=None):
+    """``dataset`` with only the rows in a part of its step grid's span, and the part [ns].
+
+    The span is the robots' common odometry span (``mrclam.step_grid``'s ``t0`` to the
+    earliest last odometry time); the part is fractions ``[start_fraction, end_fraction)``
+    of it, or its first ``until_s`` seconds. Odometry, ground truth and measurement rows
+    outside the part are left out (the landmark survey and barcodes are kept).
+    """
+    start = max(int(robot.odometry_ns[0]) for robot in dataset.robots.values())
+    end = min(int(robot.odometry_ns[-1]) for robot in dataset.robots.values())
+    if until_s is not None:
+        low, high = start, min(end, start + int(round(until_s * 1e9)))
+    else:
+        low = start + int(round(start_fraction * (end - start)))
+        high = start + int(round(end_fraction * (end - start)))
+    if start_fraction <= 0.0 and until_s is None:
+        low = min(int(r.odometry_ns[0]) for r in dataset.robots.values())  # keep the lead-in
+
+    def cut(robot):
+        def keep(times):
+            return (times >= low) & (times < high)
+        odometry, truth, measured = (keep(robot.odometry_ns), keep(robot.ground_truth_ns),
+                                     keep(robot.measurement_ns))
+        return dataclasses.replace(
+            robot, odometry_ns=robot.odometry_ns[odometry], odometry=robot.odometry[odometry],
+            ground_truth_ns=robot.ground_truth_ns[truth], ground_truth=robot.ground_truth[truth],
+            measurement_ns=robot.measurement_ns[measured],
+            measurement_barcodes=robot.measurement_barcodes[measured],
+            measurements=robot.measurements[measured])
+
+    return (dataclasses.replace(dataset, robots={name: cut(robot)
+                                                 for name, robot in dataset.robots.items()}),
+            (low, high))
 
 
 def robust_std(values, axis=0):
@@ -101,14 +142,123 @@ def odometry_corrections(dataset):
                          ) > mrclam.TURN_RATE_MIN_RAD_S
         chord = np.hypot(*np.diff(true[:, :2], axis=0).T)
         commanded = np.diff(np.interp(grid, t, distance))
-        return heading_error, chord[turning].sum(), commanded[turning].sum()
+        # time spent turning in each window: straight windows have none, turning ones all
+        turn_time = np.concatenate([[0.0], np.cumsum(
+            (np.abs(robot.odometry[:-1, 1]) > mrclam.TURN_RATE_MIN_RAD_S) * dt)])
+        turned = np.diff(np.interp(grid, t, turn_time))
+        speed = np.interp(grid[:-1] + FIT_WINDOW_S / 2, t, robot.odometry[:, 0])
+        straight = (turned < 1e-6) & (speed > 0.01)
+        whole_turn = turned > 0.99 * FIT_WINDOW_S
+        true_turn, commanded_turn = np.diff(true[:, 2]), np.diff(np.interp(grid, t, heading))
+        return (heading_error, chord[turning].sum(), commanded[turning].sum(),
+                chord[straight].sum(), commanded[straight].sum(),
+                float(np.sum(true_turn[whole_turn] * commanded_turn[whole_turn])),
+                float(np.sum(commanded_turn[whole_turn] ** 2)))
 
     mse = [float(np.mean(np.concatenate([windows(r, lag)[0] for r in dataset.robots.values()])
                          ** 2)) for lag in LAGS_S]
     lag = float(LAGS_S[int(np.argmin(mse))])
     sums = {name: windows(robot, lag)[1:] for name, robot in dataset.robots.items()}
     scale = sum(s[0] for s in sums.values()) / sum(s[1] for s in sums.values())
-    return lag, float(scale), mse, {name: s[0] / s[1] for name, s in sums.items()}
+    straight = sum(s[2] for s in sums.values()) / sum(s[3] for s in sums.values())
+    turn_rate = sum(s[4] for s in sums.values()) / sum(s[5] for s in sums.values())
+    return (lag, float(scale), mse, {name: s[0] / s[1] for name, s in sums.items()},
+            float(straight), float(turn_rate),
+            {name: (s[2] / s[3], s[4] / s[5]) for name, s in sums.items()})
+
+
+def motion_windows(dataset, n):
+    """Per window of n odometry increments (all robots), columns: true-minus-odometry motion
+    (0 along-track [m], 1 lateral [m], 2 heading [rad]) and, over the window, (3) the sum of
+    |d| [m], (4) the sum of |dth| [rad], (5) the number of increments."""
+    rows = []
+    for robot in dataset.robots.values():
+        stamps, _ = mrclam.strictly_increasing(robot.odometry_ns)
+        truth = mrclam.interpolate_poses(stamps, robot.ground_truth_ns, robot.ground_truth)
+        times = (stamps - stamps[0]) / 1e9
+        dt = np.diff(times)
+        odometry = mrclam.integrate_odometry(times, robot.odometry, truth[0])
+        distance = np.concatenate([[0.0], np.cumsum(np.abs(robot.odometry[:-1, 0] * dt))])
+        turn = np.concatenate([[0.0], np.cumsum(np.abs(robot.odometry[:-1, 1] * dt))])
+        start = np.arange(0, stamps.size - n, n)
+        good = times[start + n] - times[start] < n * MAX_INCREMENT_S
+        error = (relative_motion(truth[start], truth[start + n])
+                 - relative_motion(odometry[start], odometry[start + n]))
+        error[:, 2] = wrap_angle(error[:, 2])
+        rows.append(np.column_stack([error, distance[start + n] - distance[start],
+                                     turn[start + n] - turn[start],
+                                     np.full(start.size, n)])[good])
+    return np.concatenate(rows)
+
+
+def nonnegative_least_squares(design, target):
+    """argmin |design c - target|^2 over c >= 0 (few columns: every active set tried)."""
+    from itertools import combinations
+    columns = design.shape[1]
+    best_cost, best = np.inf, np.zeros(columns)
+    for size in range(1, columns + 1):
+        for subset in combinations(range(columns), size):
+            coefficients, *_ = np.linalg.lstsq(design[:, subset], target, rcond=None)
+            if (coefficients < 0).any():
+                continue
+            full = np.zeros(columns)
+            full[list(subset)] = coefficients
+            cost = float(np.sum((design @ full - target) ** 2))
+            if cost < best_cost:
+                best_cost, best = cost, full
+    return best
+
+
+def fit_motion_model(dataset, n=CHOSEN_WINDOW):
+    """Motion-proportional R per control ``(d, dth)``: ``var_d = a |d| + b``,
+    ``var_th = c |dth| + e |d| + f``, fitted (non-negative least squares) to the squared
+    window errors of n increments, whose variance is the sum of the per-control ones (a random
+    walk per metre, per radian and per control). Returns dict of a..f by name."""
+    w = motion_windows(dataset, n)
+    along = nonnegative_least_squares(np.column_stack([w[:, 3], w[:, 5]]), w[:, 0] ** 2)
+    heading = nonnegative_least_squares(np.column_stack([w[:, 4], w[:, 3], w[:, 5]]),
+                                        w[:, 2] ** 2)
+    return dict(along_per_m=float(along[0]), along_floor=float(along[1]),
+                heading_per_rad=float(heading[0]), heading_per_m=float(heading[1]),
+                heading_floor=float(heading[2]))
+
+
+def motion_model_ratios(dataset, model, n):
+    """Mean of squared window error over the model's variance (1: consistent), along, heading."""
+    w = motion_windows(dataset, n)
+    var_along = model['along_per_m'] * w[:, 3] + model['along_floor'] * w[:, 5]
+    var_heading = (model['heading_per_rad'] * w[:, 4] + model['heading_per_m'] * w[:, 3]
+                   + model['heading_floor'] * w[:, 5])
+    tiny = 1e-9
+    return (float(np.mean(w[:, 0] ** 2 / (var_along + tiny))),
+            float(np.mean(w[:, 2] ** 2 / (var_heading + tiny))))
+
+
+def measurement_delay(dataset, half_window_s=0.05):
+    """How much older [s] than their stamps the landmark measurements are: the least-squares
+    slope of the inlier bearing residual on the true turn rate (Vicon, over +-50 ms), as a
+    turn of ``w`` over a delay ``tau`` makes the bearing ``w tau`` too large."""
+    truth = dict(zip(dataset.landmark_ids.tolist(), dataset.landmark_positions))
+    residuals, rates = [], []
+    offset = int(round(half_window_s * 1e9))
+    for robot in dataset.robots.values():
+        subjects = np.array([dataset.barcodes.get(int(b), -1) for b in robot.measurement_barcodes],
+                            dtype=np.int64)
+        seen = np.isin(subjects, list(truth))
+        t = robot.measurement_ns[seen]
+        poses = mrclam.interpolate_poses(t, robot.ground_truth_ns, robot.ground_truth)
+        before = mrclam.interpolate_poses(t - offset, robot.ground_truth_ns, robot.ground_truth)
+        after = mrclam.interpolate_poses(t + offset, robot.ground_truth_ns, robot.ground_truth)
+        predicted = mrclam.predicted_range_bearing(
+            poses, np.array([truth[s] for s in subjects[seen].tolist()]).reshape(-1, 2))
+        residual = robot.measurements[seen] - predicted
+        residual[:, 1] = wrap_angle(residual[:, 1])
+        residuals.append(np.column_stack([residual, robot.measurements[seen, 0]]))
+        rates.append(wrap_angle(after[:, 2] - before[:, 2]) / (2 * half_window_s))
+    residuals, rates = np.concatenate(residuals), np.concatenate(rates)
+    inliers = inliers_of(residuals)[0]
+    bearing, rate = residuals[inliers, 1], rates[inliers]
+    return float(np.sum(bearing * rate) / np.sum(rate ** 2))
 
 
 def odometry_statistics(dataset):
@@ -199,25 +349,45 @@ def main(argv=None):
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('dataset', nargs='?', default=str(DEFAULT_DATASET))
     parser.add_argument('--write', action='store_true', help=f'rewrite {CONFIG_PATH.name}')
-    parser.add_argument('--filter-check', action='store_true',
-                        help='run the FastSLAM core offline with the chosen parameters')
+    parser.add_argument('--write-to', help='write the configuration to this file instead')
+    part = parser.add_mutually_exclusive_group()
+    part.add_argument('--fit-span', help='fit on fractions A,B of the span only (e.g. 0,0.5)')
+    part.add_argument('--fit-until-s', type=float, help='fit on the first S seconds only')
     options = parser.parse_args(argv)
     try:
         dataset = mrclam.load_dataset(options.dataset)
     except mrclam.MrclamError as err:
         print(f'estimate_mrclam_noise: error: {err}', file=sys.stderr)
         return 1
-    print(f'dataset {dataset.name}: robots {", ".join(dataset.robots)}')
+    whole = dataset
+    fitted_on = 'the whole of it'
+    if options.fit_span or options.fit_until_s is not None:
+        fractions = ((0.0, 1.0) if options.fit_span is None
+                     else tuple(float(v) for v in options.fit_span.split(',')))
+        dataset, (low, high) = dataset_span(dataset, *fractions, until_s=options.fit_until_s)
+        start = max(int(robot.odometry_ns[0]) for robot in whole.robots.values())
+        fitted_on = (f'{(max(low, start) - start) / 1e9:.1f}-{(high - start) / 1e9:.1f} s of its '
+                     f'step grid' + (f' (fractions {fractions[0]:g}-{fractions[1]:g})'
+                                     if options.fit_span else ''))
+    print(f'dataset {dataset.name}: robots {", ".join(dataset.robots)}; fitted on {fitted_on}')
 
-    lag, turn_scale, lag_mse, robot_scales = odometry_corrections(dataset)
+    (lag, turn_scale, lag_mse, robot_scales, straight_scale, turn_rate_scale,
+     robot_straight) = odometry_corrections(dataset)
     lag, turn_scale = round(lag, 2), round(turn_scale, 3)
+    straight_scale, turn_rate_scale = round(straight_scale, 3), round(turn_rate_scale, 3)
+    delay = round(measurement_delay(dataset), 3)
     print(f'\nodometry corrections: heading MSE over {FIT_WINDOW_S:g} s windows per lag: '
           + ', '.join(f'{l:.2f} s {m:.2e}' for l, m in zip(LAGS_S, lag_mse)))
     print(f'  chosen lag {lag:.2f} s (heading MSE {min(lag_mse):.2e} rad^2, {lag_mse[0]:.2e} '
           f'without); turn speed true/commanded {turn_scale:.3f} (per robot '
           + ', '.join(f'{s:.3f}' for s in robot_scales.values()) + ')')
+    print(f'  straight speed true/commanded {straight_scale:.3f}, turn rate true/commanded '
+          f'{turn_rate_scale:.3f} (per robot ' + ', '.join(
+              f'{a:.3f}/{b:.3f}' for a, b in robot_straight.values()) + ')')
+    print(f'  measurement delay (bearing residual against the true turn rate): {delay * 1e3:.0f} ms')
     corrected = dataclasses.replace(dataset, robots={
-        name: mrclam.corrected_odometry(robot, lag, turn_scale)
+        name: mrclam.delayed_measurements(mrclam.corrected_odometry(
+            robot, lag, turn_scale, straight_scale, turn_rate_scale), delay)
         for name, robot in dataset.robots.items()})
     odo = odometry_statistics(corrected)
     uncorrected = odometry_statistics(dataset)['windows'][CHOSEN_WINDOW]
@@ -243,14 +413,30 @@ def main(argv=None):
               f'{mean[0]:+.4f} m, heading {mean[2]:+.4f} rad')
         if n == CHOSEN_WINDOW:
             chosen = (float(mse[0]), float(mse[2]))
-    motion_noise = [round(chosen[0], 8), 0.0, 0.0, round(chosen[1], 7)]
+    model = fit_motion_model(corrected)
+    print('  motion-proportional R per control (d, dth), fitted on the same windows: var_d = '
+          f'{model["along_per_m"]:.3g} |d| + {model["along_floor"]:.3g}, var_th = '
+          f'{model["heading_per_rad"]:.3g} |dth| + {model["heading_per_m"]:.3g} |d| + '
+          f'{model["heading_floor"]:.3g}')
+    constant = dict(along_per_m=0.0, along_floor=chosen[0], heading_per_rad=0.0,
+                    heading_per_m=0.0, heading_floor=chosen[1])
+    for n in WINDOWS[1:]:
+        fitted, flat = (motion_model_ratios(corrected, m, n) for m in (model, constant))
+        print(f'    window {n:4d}: mean error^2 / variance, along {fitted[0]:.2f} (constant R '
+              f'{flat[0]:.2f}), heading {fitted[1]:.2f} ({flat[1]:.2f})')
+    margin = MOTION_NOISE_MARGIN
+    motion_noise = [margin * model['along_floor'], 0.0, 0.0, margin * model['heading_floor']]
+    per_m = [margin * model['along_per_m'], margin * model['heading_per_m']]
+    per_rad = [0.0, margin * model['heading_per_rad']]
     rate = 1.0 / odo['increment_s']
-    print(f'  chosen R (window {CHOSEN_WINDOW}): diag({motion_noise[0]:.2e} m^2, '
-          f'{motion_noise[3]:.2e} rad^2) per control; a still robot diffuses '
+    print(f'  chosen R(u) (the fit x {margin:g}): diag({motion_noise[0]:.3g}, '
+          f'{motion_noise[3]:.3g}) + diag({per_m[0]:.3g}, {per_m[1]:.3g}) |d| + '
+          f'diag({per_rad[0]:.3g}, {per_rad[1]:.3g}) |dth| per control; a still robot diffuses '
           f'{np.sqrt(rate * 100 * motion_noise[0]):.2f} m and '
           f'{np.sqrt(rate * 100 * motion_noise[3]):.2f} rad (1 sigma) in 100 s')
 
-    landmarks, robots, gaps = measurement_residuals(dataset)
+    landmarks, robots, gaps = measurement_residuals(dataclasses.replace(dataset, robots={
+        name: mrclam.delayed_measurements(robot, delay) for name, robot in dataset.robots.items()}))
     inliers, median, scale = inliers_of(landmarks)
     a, b, bins = fit_range_noise(landmarks[inliers])
     bearing_std = float(landmarks[inliers, 1].std())
@@ -271,17 +457,26 @@ def main(argv=None):
               f'{r_median[0]:+.3f} m, {r_median[1]:+.4f} rad; inlier std '
               f'{robots[r_in, 0].std():.3f} m, {robots[r_in, 1].std():.4f} rad')
 
-    figures = dict(motion_noise=motion_noise, uncorrected=uncorrected, odometry_lag_s=lag,
+    figures = dict(motion_noise=motion_noise, motion_noise_per_m=per_m,
+                   motion_noise_per_rad=per_rad, uncorrected=uncorrected, odometry_lag_s=lag,
                    turn_speed_scale=turn_scale, lag_mse=lag_mse, robot_scales=robot_scales,
+                   straight_speed_scale=straight_scale, turn_rate_scale=turn_rate_scale,
+                   measurement_delay_s=delay, motion_model=model,
                    range_std_m=round(a, 4), range_std_per_m=round(b, 4),
-                   bearing_std_rad=round(bearing_std, 4), dataset=dataset.name, odo=odo, chosen=chosen, landmarks=landmarks,
+                   bearing_std_rad=round(bearing_std, 4), dataset=dataset.name, fitted_on=fitted_on, odo=odo, chosen=chosen, landmarks=landmarks,
                    inliers=inliers, median=median, scale=scale, bins=bins, gaps=gaps)
-    if options.write:
-        CONFIG_PATH.write_text(config_text(figures))
-        print(f'\nwrote {CONFIG_PATH}')
-    if options.filter_check:
-        filter_check(dataset, figures)
+    if options.write or options.write_to:
+        target = Path(options.write_to) if options.write_to else CONFIG_PATH
+        target.write_text(config_text(figures))
+        print(f'\nwrote {target}')
     return 0
+
+
+def _real(value):
+    """``value`` to 3 digits as a YAML float (``0.0``, not the integer ``0``: the node's
+    parameter is a double array)."""
+    text = f'{value:.3g}'
+    return text if any(c in text for c in '.en') else text + '.0'
 
 
 def config_text(f):
@@ -294,21 +489,21 @@ def config_text(f):
     bins = '\n'.join(f'  #   {c - 0.5:.0f}-{c + 0.5:.0f} m: {int(k):5d} measurements, range std {s:.3f} m, '
                      f'bearing std {t:.4f} rad' for c, s, t, k in f['bins'])
     landmarks, inliers = f['landmarks'], f['inliers']
-    mn = f['motion_noise']
+    mn, m = f['motion_noise'], f['motion_model']
     return f"""\
 # Noise and FastSLAM node parameters for the UTIAS MRCLAM datasets (import_mrclam).
 # import_mrclam reads this file: measurement_noise sets each observation's covariance, import
 # the step period, and fastslam_node goes into OUT_BAG/run.yaml as every robot's node parameters
 # (run_scenario --replay OUT_BAG applies them).
 #
-# Chosen on {f['dataset']} by tools/estimate_mrclam_noise.py --write (run it to see every figure),
-# comparing the data with its Vicon ground truth and the surveyed landmarks.
+# Chosen on {f['dataset']} ({f['fitted_on']}) by tools/estimate_mrclam_noise.py --write (run it to
+# see every figure), comparing the data with its Vicon ground truth and the surveyed landmarks.
 
 measurement_noise:
   # Range/bearing residuals of {landmarks.shape[0]} landmark measurements against the range and bearing
   # predicted from the true pose: {int((~inliers).sum())} ({(~inliers).mean():.1%}) are outliers beyond 5 robust sigma
-  # (misread barcodes, occlusions) and are left out of the fit; the filter has no gate, so they
-  # stay in the data (see docs/mrclam.md). Inlier standard deviation per range bin:
+  # (misread barcodes, occlusions) and are left out of the fit; they stay in the data, for the
+  # filter's gate (fastslam_node below). Inlier standard deviation per range bin:
 {bins}
   # The range noise grows with range: sigma_r = range_std_m + range_std_per_m * r, a weighted
   # least-squares line through the bins. Bearing: the inlier standard deviation. Not inflated:
@@ -330,24 +525,44 @@ import:
   # that minimises the mean square error of the commanded heading change against the true one
   # over 1 s windows ({min(f['lag_mse']):.2e} rad^2; {f['lag_mse'][0]:.2e} without). turn_speed_scale: true over
   # commanded distance at that lag over the 1 s windows that turn (|w| > 0.05 rad/s); per robot
-  # {', '.join(f'{v:.3f}' for v in f['robot_scales'].values())}. Both are fitted on {f['dataset']}, the data the results
-  # are evaluated on; no other dataset was checked.
+  # {', '.join(f'{v:.3f}' for v in f['robot_scales'].values())}. Fitted on {f['dataset']} ({f['fitted_on']}).
   odometry_lag_s: {f['odometry_lag_s']}
   turn_speed_scale: {f['turn_speed_scale']}
+  # straight_speed_scale: true over commanded distance over the 1 s windows without a turning
+  # row; turn_rate_scale: least-squares slope of the true on the commanded heading change over
+  # the 1 s windows that turn throughout (both at the lag above).
+  straight_speed_scale: {f['straight_speed_scale']}
+  turn_rate_scale: {f['turn_rate_scale']}
+  # measurement_delay_s: the camera's measurements are older than their stamps: least-squares
+  # slope of the inlier bearing residual on the true (Vicon) turn rate.
+  measurement_delay_s: {f['measurement_delay_s']}
 
 fastslam_node:
-  # R, per control = per odometry increment (mean {f['odo']['increment_s'] * 1e3:.1f} ms) of the corrected odometry
+  # R(u), per control = per odometry increment (mean {f['odo']['increment_s'] * 1e3:.1f} ms) of the corrected odometry
   # (import above). At 15 ms the residual of the commanded (v dt, w dt) against the true
   # increment is Vicon jitter; what matters is how odometry drifts between landmark sightings,
   # so the mean square residual of the motion over windows of n increments, divided by n, is
   # the per-control variance of a random walk that spreads as far:
 {window_lines}
-  # Uncorrected, the 5 s values are {f['uncorrected'][0]:.2e} m^2 and {f['uncorrected'][1]:.2e} rad^2; the along-track one
-  # keeps growing with the window (speed in turns), the heading one peaks at one step (the lag).
-  # R is the 5 s value, bias included (the order of the time between sightings), not inflated
-  # further. The node adds R per control whatever the motion, so a still robot (~{f['odo']['stationary_fraction']:.0%} of the
-  # rows) diffuses too: 1 sigma over 100 s, {np.sqrt(100 / f['odo']['increment_s'] * mn[0]):.2f} m and {np.sqrt(100 / f['odo']['increment_s'] * mn[3]):.2f} rad.
-  motion_noise: [{mn[0]}, 0.0, 0.0, {mn[3]}]
+  # Uncorrected, the 5 s values are {f['uncorrected'][0]:.2e} m^2 and {f['uncorrected'][1]:.2e} rad^2. The heading error
+  # comes from turning, not from time: a variance per control, per metre and per radian is
+  # fitted (non-negative least squares) to the 5 s windows' squared errors:
+  #   var_d  = {m['along_floor']:.3g} + {m['along_per_m']:.3g} |d|
+  #   var_th = {m['heading_floor']:.3g} + {m['heading_per_m']:.3g} |d| + {m['heading_per_rad']:.3g} |dth|
+  # (moving time and distance are nearly collinear here: the robots drive at one speed, so the
+  # split of var_d between "per control" and "per metre" is not determined, its size is).
+  # The node's R(u) = motion_noise + diag(motion_noise_per_m) |d| + diag(motion_noise_per_rad) |dth|
+  # is that fit times {MOTION_NOISE_MARGIN:g}, the margin for what a random walk does not model (the
+  # robots' slow heading drift, the timing jitter), chosen in docs/mrclam.md on the same part.
+  motion_noise: [{_real(mn[0])}, 0.0, 0.0, {_real(mn[3])}]
+  motion_noise_per_m: [{', '.join(map(_real, f['motion_noise_per_m']))}]
+  motion_noise_per_rad: [{', '.join(map(_real, f['motion_noise_per_rad']))}]
+  # The measurements have heavy tails (misread barcodes, occlusions: the outliers above): an
+  # observation beyond the 0.999 chi-square quantile of its innovation is left out, and after
+  # {GATE_RECOVERY} in a row the next ones are taken until one falls inside (a robot that lost lock
+  # takes the map again). docs/mrclam.md measures both.
+  outlier_gate_probability: {GATE_PROBABILITY}
+  outlier_gate_recovery: {GATE_RECOVERY}
   # Q for observations without a covariance of their own; every imported one has its own.
   observation_noise: [0.04, 0.0, 0.0, 0.04]
   max_observation_range_m: {NODE_BOUNDS['max_observation_range_m']}   # ranges in the data reach 8.4 m; a farther one would reject its whole set
@@ -358,68 +573,6 @@ fastslam_node:
   ess_threshold: 0.5
   visualization_every_n_steps: 25  # particles, path and markers every 5 s of data
 """
-
-
-def filter_check(dataset, figures, duration_s=300.0, particles=100):
-    """Offline FastSLAM (the fastslam_robot core) against dead reckoning, first 300 s."""
-    conversion = mrclam.convert(dataset, mrclam.ConversionOptions(
-        range_std_m=figures['range_std_m'], range_std_per_m=figures['range_std_per_m'],
-        bearing_std_rad=figures['bearing_std_rad'], duration_s=duration_s,
-        step_end_odometry=True, odometry_lag_s=figures['odometry_lag_s'],
-        turn_speed_scale=figures['turn_speed_scale']))
-    mn = figures['motion_noise']
-    config = filter_config(num_particles=particles, motion_noise=((mn[0], 0.0), (0.0, mn[3])))
-    print(f'\nfilter check: {particles} particles, first {duration_s:g} s, pose RMSE [m]')
-    for name, robot in conversion.robots.items():
-        truth = mrclam.interpolate_poses(conversion.step_ends_ns, robot.ground_truth_ns,
-                                         robot.ground_truth)
-        dead_reckoning = mrclam.odometry_pose_at(
-            (conversion.step_ends_ns - robot.odometry_ns[0]) / 1e9,
-            (robot.odometry_ns - robot.odometry_ns[0]) / 1e9, robot.odometry_velocities,
-            robot.odometry_poses)
-        errors = offline_run(conversion, name, config, np.random.default_rng(1))
-        dr = np.hypot(*(dead_reckoning[:, :2] - truth[:, :2]).T)
-        print(f'  {name}: FastSLAM {np.sqrt(np.mean(np.square(errors))):.3f}, dead reckoning '
-              f'{np.sqrt(np.mean(dr ** 2)):.3f}')
-
-
-def filter_config(**fields):
-    """FastSlamConfig with the bounds of config/mrclam.yaml (NODE_BOUNDS) and ``fields``."""
-    return FastSlamConfig(**{**NODE_BOUNDS, **fields}).validate()
-
-
-def offline_run(conversion, name, config, rng, true_map=False, still_without_noise=False):
-    """Drive the FastSLAM core over one robot of ``conversion`` as the robot node does.
-
-    One predict per odometry increment up to each step end, the step's observations, then
-    resample_if_needed. ``true_map`` first sets every particle's map to the survey
-    (``replace``); ``still_without_noise`` skips zero controls (no diffusion at rest).
-    Returns the position error [m] at each step end, shape (steps,).
-    """
-    robot = conversion.robots[name]
-    truth = mrclam.interpolate_poses(conversion.step_ends_ns, robot.ground_truth_ns,
-                                     robot.ground_truth)
-    track, slam, row, errors = OdometryTrack(), None, 0, []
-    for step, end in enumerate(conversion.step_ends_ns.tolist()):
-        while row < robot.odometry_ns.size and robot.odometry_ns[row] <= end:
-            track.add(robot.odometry_ns[row] / 1e9, robot.odometry_poses[row])
-            if slam is None:
-                slam = FastSlam(config, rng, robot.odometry_poses[row])
-                if true_map:
-                    for landmark, mean, cov in zip(conversion.landmark_ids.tolist(),
-                                                   conversion.landmark_positions,
-                                                   conversion.landmark_covariances):
-                        slam.apply_external_estimate(landmark, mean, cov, mode='replace')
-            row += 1
-        for control in track.controls_until(end / 1e9):
-            if not (still_without_noise and not control.any()):
-                slam.predict(control)
-        ids, xy, covariances = robot.landmark_observations.entries(step)
-        if len(ids):
-            slam.update(Observations(ids=ids, xy=xy, covariances=covariances))
-        slam.resample_if_needed()
-        errors.append(np.hypot(*(slam.pose_estimate()[0][:2] - truth[step, :2])))
-    return np.array(errors)
 
 
 if __name__ == '__main__':

@@ -3,28 +3,28 @@
 # the step period, and fastslam_node goes into OUT_BAG/run.yaml as every robot's node parameters
 # (run_scenario --replay OUT_BAG applies them).
 #
-# Chosen on MRCLAM_Dataset7 by tools/estimate_mrclam_noise.py --write (run it to see every figure),
-# comparing the data with its Vicon ground truth and the surveyed landmarks.
+# Chosen on MRCLAM_Dataset7 (0.0-445.7 s of its step grid (fractions 0-0.5)) by tools/estimate_mrclam_noise.py --write (run it to
+# see every figure), comparing the data with its Vicon ground truth and the surveyed landmarks.
 
 measurement_noise:
-  # Range/bearing residuals of 16067 landmark measurements against the range and bearing
-  # predicted from the true pose: 545 (3.4%) are outliers beyond 5 robust sigma
-  # (misread barcodes, occlusions) and are left out of the fit; the filter has no gate, so they
-  # stay in the data (see docs/mrclam.md). Inlier standard deviation per range bin:
-  #   1-2 m:  1965 measurements, range std 0.078 m, bearing std 0.0171 rad
-  #   2-3 m:  3560 measurements, range std 0.123 m, bearing std 0.0138 rad
-  #   3-4 m:  3656 measurements, range std 0.156 m, bearing std 0.0122 rad
-  #   4-5 m:  3240 measurements, range std 0.198 m, bearing std 0.0118 rad
-  #   5-6 m:  1875 measurements, range std 0.199 m, bearing std 0.0096 rad
-  #   6-7 m:   928 measurements, range std 0.217 m, bearing std 0.0094 rad
-  #   7-8 m:   292 measurements, range std 0.167 m, bearing std 0.0081 rad
+  # Range/bearing residuals of 8438 landmark measurements against the range and bearing
+  # predicted from the true pose: 242 (2.9%) are outliers beyond 5 robust sigma
+  # (misread barcodes, occlusions) and are left out of the fit; they stay in the data, for the
+  # filter's gate (fastslam_node below). Inlier standard deviation per range bin:
+  #   1-2 m:   814 measurements, range std 0.078 m, bearing std 0.0139 rad
+  #   2-3 m:  1623 measurements, range std 0.126 m, bearing std 0.0131 rad
+  #   3-4 m:  2012 measurements, range std 0.156 m, bearing std 0.0112 rad
+  #   4-5 m:  2017 measurements, range std 0.200 m, bearing std 0.0113 rad
+  #   5-6 m:  1109 measurements, range std 0.199 m, bearing std 0.0091 rad
+  #   6-7 m:   415 measurements, range std 0.222 m, bearing std 0.0097 rad
+  #   7-8 m:   205 measurements, range std 0.169 m, bearing std 0.0067 rad
   # The range noise grows with range: sigma_r = range_std_m + range_std_per_m * r, a weighted
   # least-squares line through the bins. Bearing: the inlier standard deviation. Not inflated:
   # the residual the importer adds by moving a measurement to the step's end (odometry over
   # < 0.2 s, ~1 mm and ~1 mrad) is far below these.
-  range_std_m: 0.0587
-  range_std_per_m: 0.0262
-  bearing_std_rad: 0.0127
+  range_std_m: 0.0645
+  range_std_per_m: 0.0253
+  bearing_std_rad: 0.0115
 
 import:
   # Step period [s]: the camera reports every ~0.23 s (median time between landmark sightings
@@ -36,30 +36,50 @@ import:
   # Odometry corrections (fastslam_mrclam/mrclam.py): the rows are commands, which the robots follow
   # late and, in turns, slower than commanded. odometry_lag_s: the lag (0-0.4 s, 0.02 s steps)
   # that minimises the mean square error of the commanded heading change against the true one
-  # over 1 s windows (1.02e-03 rad^2; 2.78e-03 without). turn_speed_scale: true over
+  # over 1 s windows (1.18e-03 rad^2; 3.46e-03 without). turn_speed_scale: true over
   # commanded distance at that lag over the 1 s windows that turn (|w| > 0.05 rad/s); per robot
-  # 0.770, 0.731, 0.737, 0.702, 0.762. Both are fitted on MRCLAM_Dataset7, the data the results
-  # are evaluated on; no other dataset was checked.
+  # 0.748, 0.715, 0.716, 0.724, 0.750. Fitted on MRCLAM_Dataset7 (0.0-445.7 s of its step grid (fractions 0-0.5)).
   odometry_lag_s: 0.26
-  turn_speed_scale: 0.742
+  turn_speed_scale: 0.729
+  # straight_speed_scale: true over commanded distance over the 1 s windows without a turning
+  # row; turn_rate_scale: least-squares slope of the true on the commanded heading change over
+  # the 1 s windows that turn throughout (both at the lag above).
+  straight_speed_scale: 1.035
+  turn_rate_scale: 0.951
+  # measurement_delay_s: the camera's measurements are older than their stamps: least-squares
+  # slope of the inlier bearing residual on the true (Vicon) turn rate.
+  measurement_delay_s: 0.03
 
 fastslam_node:
-  # R, per control = per odometry increment (mean 15.0 ms) of the corrected odometry
+  # R(u), per control = per odometry increment (mean 15.7 ms) of the corrected odometry
   # (import above). At 15 ms the residual of the commanded (v dt, w dt) against the true
   # increment is Vicon jitter; what matters is how odometry drifts between landmark sightings,
   # so the mean square residual of the motion over windows of n increments, divided by n, is
   # the per-control variance of a random walk that spreads as far:
-  #      1 increments ( 0.01 s): along 1.46e-07 m^2, heading 6.15e-06 rad^2
-  #     13 increments ( 0.20 s): along 3.36e-07 m^2, heading 1.93e-05 rad^2
-  #     67 increments ( 1.01 s): along 6.81e-07 m^2, heading 1.46e-05 rad^2
-  #    335 increments ( 5.04 s): along 1.22e-06 m^2, heading 1.87e-05 rad^2
-  #    670 increments (10.09 s): along 1.83e-06 m^2, heading 2.27e-05 rad^2
-  # Uncorrected, the 5 s values are 5.05e-06 m^2 and 2.44e-05 rad^2; the along-track one
-  # keeps growing with the window (speed in turns), the heading one peaks at one step (the lag).
-  # R is the 5 s value, bias included (the order of the time between sightings), not inflated
-  # further. The node adds R per control whatever the motion, so a still robot (~13% of the
-  # rows) diffuses too: 1 sigma over 100 s, 0.09 m and 0.35 rad.
-  motion_noise: [1.22e-06, 0.0, 0.0, 1.87e-05]
+  #      1 increments ( 0.01 s): along 1.62e-07 m^2, heading 6.81e-06 rad^2
+  #     13 increments ( 0.20 s): along 3.67e-07 m^2, heading 1.99e-05 rad^2
+  #     67 increments ( 1.05 s): along 8.00e-07 m^2, heading 1.70e-05 rad^2
+  #    335 increments ( 5.27 s): along 1.45e-06 m^2, heading 1.99e-05 rad^2
+  #    670 increments (10.54 s): along 1.89e-06 m^2, heading 2.36e-05 rad^2
+  # Uncorrected, the 5 s values are 5.95e-06 m^2 and 3.19e-05 rad^2. The heading error
+  # comes from turning, not from time: a variance per control, per metre and per radian is
+  # fitted (non-negative least squares) to the 5 s windows' squared errors:
+  #   var_d  = 1.45e-06 + 0 |d|
+  #   var_th = 2.3e-06 + 0 |d| + 0.00989 |dth|
+  # (moving time and distance are nearly collinear here: the robots drive at one speed, so the
+  # split of var_d between "per control" and "per metre" is not determined, its size is).
+  # The node's R(u) = motion_noise + diag(motion_noise_per_m) |d| + diag(motion_noise_per_rad) |dth|
+  # is that fit times 1.5, the margin for what a random walk does not model (the
+  # robots' slow heading drift, the timing jitter), chosen in docs/mrclam.md on the same part.
+  motion_noise: [2.17e-06, 0.0, 0.0, 3.45e-06]
+  motion_noise_per_m: [0.0, 0.0]
+  motion_noise_per_rad: [0.0, 0.0148]
+  # The measurements have heavy tails (misread barcodes, occlusions: the outliers above): an
+  # observation beyond the 0.999 chi-square quantile of its innovation is left out, and after
+  # 5 in a row the next ones are taken until one falls inside (a robot that lost lock
+  # takes the map again). docs/mrclam.md measures both.
+  outlier_gate_probability: 0.999
+  outlier_gate_recovery: 5
   # Q for observations without a covariance of their own; every imported one has its own.
   observation_noise: [0.04, 0.0, 0.0, 0.04]
   max_observation_range_m: 12.0   # ranges in the data reach 8.4 m; a farther one would reject its whole set

@@ -270,6 +270,9 @@ def run_record(conversion, config, config_path, dataset_dir):
             'step_end_odometry': options.step_end_odometry,
             'odometry_lag_s': options.odometry_lag_s,
             'turn_speed_scale': options.turn_speed_scale,
+            'straight_speed_scale': options.straight_speed_scale,
+            'turn_rate_scale': options.turn_rate_scale,
+            'measurement_delay_s': options.measurement_delay_s,
             'counts': counts,
             'unknown_barcodes': unknown,
         },
@@ -315,28 +318,44 @@ def parse_args(argv):
     return parser.parse_args(argv)
 
 
-def import_dataset(options):
-    """Run the import described by parsed ``options``; returns (conversion, counts)."""
-    config_path = Path(options.config) if options.config else default_config_path()
-    config = load_config(config_path)
+def conversion_options(config, config_path, step_period_s=None, duration_s=None,
+                       step_end_odometry=True):
+    """The :class:`~fastslam_mrclam.mrclam.ConversionOptions` an mrclam.yaml asks for.
+
+    Raises
+    ------
+    ImportConfigError
+        A value of the file is invalid.
+    """
     noise, settings = config['measurement_noise'], config['import']
-    conversion_options = mrclam.ConversionOptions(
-        step_period_s=options.step_period_s or float(settings.get(
+    options = mrclam.ConversionOptions(
+        step_period_s=step_period_s or float(settings.get(
             'step_period_s', mrclam.DEFAULT_STEP_PERIOD_S)),
         range_std_m=float(noise['range_std_m']),
         range_std_per_m=float(noise['range_std_per_m']),
         bearing_std_rad=float(noise['bearing_std_rad']),
-        duration_s=options.duration_s,
+        duration_s=duration_s,
         max_range_m=settings.get('max_range_m'),
-        step_end_odometry=options.step_end_odometry,
+        step_end_odometry=step_end_odometry,
         odometry_lag_s=float(settings.get('odometry_lag_s', 0.0)),
-        turn_speed_scale=float(settings.get('turn_speed_scale', 1.0)))
+        turn_speed_scale=float(settings.get('turn_speed_scale', 1.0)),
+        straight_speed_scale=float(settings.get('straight_speed_scale', 1.0)),
+        turn_rate_scale=float(settings.get('turn_rate_scale', 1.0)),
+        measurement_delay_s=float(settings.get('measurement_delay_s', 0.0)))
     try:
-        conversion_options.validate()
+        return options.validate()
     except ValueError as err:
         raise ImportConfigError(f'{config_path}: {err}') from None
+
+
+def import_dataset(options):
+    """Run the import described by parsed ``options``; returns (conversion, counts)."""
+    config_path = Path(options.config) if options.config else default_config_path()
+    config = load_config(config_path)
+    chosen = conversion_options(config, config_path, options.step_period_s,
+                                options.duration_s, options.step_end_odometry)
     dataset = mrclam.load_dataset(options.dataset_dir, options.robots)
-    conversion = mrclam.convert(dataset, conversion_options)
+    conversion = mrclam.convert(dataset, chosen)
     out_bag = Path(options.out_bag)
     counts = write_bag(conversion, out_bag)
     record = run_record(conversion, config, config_path, options.dataset_dir)

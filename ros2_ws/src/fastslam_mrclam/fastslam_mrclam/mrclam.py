@@ -37,6 +37,12 @@ Odometry corrections (``odometry_lag_s``, ``turn_speed_scale``; defaults: none)
     taken to act from ``L`` after its time (its stamp is moved so, before the grid is laid),
     and the forward speed of every row that commands a turn (``|w| >`` 0.05 rad/s) is
     multiplied by ``turn_speed_scale``; the poses are integrated from the corrected rows.
+    Optionally (defaults 1: off) the forward speed of every other row is multiplied by
+    ``straight_speed_scale`` and every row's angular velocity by ``turn_rate_scale``.
+Measurement time (``measurement_delay_s``; default 0)
+    A measurement stamped ``t`` is taken as made at ``t - measurement_delay_s`` (the camera's
+    image is older than its stamp): it is placed in the step of, and moved to the step's end
+    from, the odometry pose at that time.
 Steps
     The grid starts at ``t0``, the latest first odometry time of the chosen robots, and
     step ``k`` ends at ``t0 + (k + 1) P`` for the step period ``P``. Step 0 covers
@@ -485,6 +491,12 @@ class ConversionOptions:
         Delay [s] with which the robots follow their commands (module docstring).
     turn_speed_scale : float
         Factor on the forward speed of turning rows, > 0 (module docstring).
+    straight_speed_scale : float
+        Factor on the forward speed of the other rows, > 0 (module docstring).
+    turn_rate_scale : float
+        Factor on every row's angular velocity, > 0 (module docstring).
+    measurement_delay_s : float
+        How much earlier [s] than its stamp a measurement was made (module docstring).
     """
 
     step_period_s: float = DEFAULT_STEP_PERIOD_S
@@ -496,10 +508,16 @@ class ConversionOptions:
     step_end_odometry: bool = False
     odometry_lag_s: float = 0.0
     turn_speed_scale: float = 1.0
+    straight_speed_scale: float = 1.0
+    turn_rate_scale: float = 1.0
+    measurement_delay_s: float = 0.0
 
     def validate(self):
         """Return ``self``; raise ``ValueError`` naming the first invalid field."""
-        for name in ('step_period_s', 'range_std_m', 'bearing_std_rad', 'turn_speed_scale'):
+        if not math.isfinite(self.measurement_delay_s):
+            raise ValueError(f'measurement_delay_s must be finite, got {self.measurement_delay_s!r}')
+        for name in ('step_period_s', 'range_std_m', 'bearing_std_rad', 'turn_speed_scale',
+                     'straight_speed_scale', 'turn_rate_scale'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
@@ -759,12 +777,22 @@ def _convert_robot(robot: RobotData, start_ns, step_ends_ns, step_period_ns, lan
         unknown_barcodes=unknown_barcodes)
 
 
-def corrected_odometry(robot: RobotData, lag_s, turn_speed_scale) -> RobotData:
-    """``robot`` with its odometry rows ``lag_s`` later, turning speeds scaled (module docstring)."""
+def corrected_odometry(robot: RobotData, lag_s, turn_speed_scale, straight_speed_scale=1.0,
+                       turn_rate_scale=1.0) -> RobotData:
+    """``robot`` with its odometry rows ``lag_s`` later, speeds and turn rates scaled (module
+    docstring)."""
     odometry = robot.odometry.copy()
-    odometry[np.abs(odometry[:, 1]) > TURN_RATE_MIN_RAD_S, 0] *= turn_speed_scale
+    turning = np.abs(odometry[:, 1]) > TURN_RATE_MIN_RAD_S
+    odometry[turning, 0] *= turn_speed_scale
+    odometry[~turning, 0] *= straight_speed_scale
+    odometry[:, 1] *= turn_rate_scale
     return replace(robot, odometry_ns=robot.odometry_ns + int(round(lag_s * NS_PER_S)),
                    odometry=odometry)
+
+
+def delayed_measurements(robot: RobotData, delay_s) -> RobotData:
+    """``robot`` with its measurement times ``delay_s`` earlier (module docstring)."""
+    return replace(robot, measurement_ns=robot.measurement_ns - int(round(delay_s * NS_PER_S)))
 
 
 def convert(dataset: Dataset, options: ConversionOptions = ConversionOptions()) -> Conversion:
@@ -793,9 +821,15 @@ def convert(dataset: Dataset, options: ConversionOptions = ConversionOptions()) 
         Invalid options.
     """
     options.validate()
-    if options.odometry_lag_s or options.turn_speed_scale != 1.0:
+    if (options.odometry_lag_s or options.turn_speed_scale != 1.0
+            or options.straight_speed_scale != 1.0 or options.turn_rate_scale != 1.0):
         dataset = replace(dataset, robots={
-            name: corrected_odometry(robot, options.odometry_lag_s, options.turn_speed_scale)
+            name: corrected_odometry(robot, options.odometry_lag_s, options.turn_speed_scale,
+                                     options.straight_speed_scale, options.turn_rate_scale)
+            for name, robot in dataset.robots.items()})
+    if options.measurement_delay_s:
+        dataset = replace(dataset, robots={
+            name: delayed_measurements(robot, options.measurement_delay_s)
             for name, robot in dataset.robots.items()})
     period_ns = int(round(options.step_period_s * NS_PER_S))
     start_ns, step_ends_ns = step_grid(dataset, period_ns, options.duration_s)

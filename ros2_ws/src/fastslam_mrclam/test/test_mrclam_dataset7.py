@@ -24,6 +24,9 @@ PERIOD_NS = 200_000_000
 IMPORT = yaml.safe_load(import_mrclam.default_config_path().read_text())['import']
 LAG_NS = round(IMPORT.get('odometry_lag_s', 0.0) * 1e9)
 TURN_SPEED_SCALE = IMPORT.get('turn_speed_scale', 1.0)
+STRAIGHT_SPEED_SCALE = IMPORT.get('straight_speed_scale', 1.0)
+TURN_RATE_SCALE = IMPORT.get('turn_rate_scale', 1.0)
+DELAY_NS = round(IMPORT.get('measurement_delay_s', 0.0) * 1e9)
 
 
 def rows(name):
@@ -37,12 +40,18 @@ def ns(text):
 
 
 def imported_odometry(robot):
-    """(stamp [ns], v, w) of the rows as imported: LAG_NS later, turning speeds scaled."""
+    """(stamp [ns], v, w) of the rows as imported: LAG_NS later, speeds and turn rates scaled."""
     result = []
     for row in rows(f'Robot{robot}_Odometry.dat'):
         v, w = float(row[1]), float(row[2])
-        result.append((ns(row[0]) + LAG_NS, v * TURN_SPEED_SCALE if abs(w) > 0.05 else v, w))
+        v *= TURN_SPEED_SCALE if abs(w) > 0.05 else STRAIGHT_SPEED_SCALE
+        result.append((ns(row[0]) + LAG_NS, v, w * TURN_RATE_SCALE))
     return result
+
+
+def measured_at(text):
+    """When a measurement stamped ``text`` was made, as imported: DELAY_NS earlier."""
+    return ns(text) - DELAY_NS
 
 
 @pytest.fixture(scope='module')
@@ -114,7 +123,7 @@ def test_measurement_rows_are_the_observation_entries(observations, grid, import
     subjects = subjects_by_barcode()
     landmarks = {int(row[0]) for row in rows('Landmark_Groundtruth.dat')}
     for robot in range(1, 6):
-        measured = [(ns(row[0]), subjects.get(int(row[1]))) for row in
+        measured = [(measured_at(row[0]), subjects.get(int(row[1]))) for row in
                     rows(f'Robot{robot}_Measurement.dat')]
         inside = [(t, s) for t, s in measured if start <= t <= ends[-1]]
         of_landmarks = sum(s in landmarks for _, s in inside)
@@ -176,18 +185,18 @@ def test_a_sighting_and_a_landmark_measurement_by_hand(observations, grid):
     first = rows('Robot2_Measurement.dat')[:2]
     assert [row[1] for row in first] == ['32', '45']
     sighting = observations['/robot2/robot_observations'][0]
-    assert stamp_ns(sighting) == ns('1248446191.119')
+    assert stamp_ns(sighting) == measured_at('1248446191.119')
     (entry,) = sighting.observations
     assert entry.landmark_id == 4
     assert (entry.x, entry.y) == pytest.approx((1.247 * math.cos(-0.068), 1.247 * math.sin(-0.068)))
-    step = -((start - ns('1248446191.119')) // PERIOD_NS) - 1  # its step: ceil(dt / P) - 1
+    step = -((start - measured_at('1248446191.119')) // PERIOD_NS) - 1  # ceil(dt / P) - 1
     array = observations['/robot2/landmark_observations'][step]
     end = stamp_ns(array)
     assert end == start + (step + 1) * PERIOD_NS
     (landmark,) = [o for o in array.observations if o.landmark_id == 10]
     # Robot2 turns meanwhile: integrate its commands from the measurement to the step end in
     # the body frame at the measurement, then express the point in the body frame at the end.
-    t_m = ns('1248446191.119')
+    t_m = measured_at('1248446191.119')
     commands = imported_odometry(2)
     x = y = th = 0.0
     for (t_a, v, w), (t_b, _, _) in zip(commands, commands[1:]):
@@ -197,9 +206,10 @@ def test_a_sighting_and_a_landmark_measurement_by_hand(observations, grid):
             x, y, th = x + v * dt * math.cos(along), y + v * dt * math.sin(along), th + w * dt
     px, py = 7.234 * math.cos(0.356) - x, 7.234 * math.sin(0.356) - y
     expected = (math.cos(th) * px + math.sin(th) * py, -math.sin(th) * px + math.cos(th) * py)
-    # ~96 ms to the step end at -0.389 rad/s: the row of 190.807, acting 0.26 s late (the
-    # grid moved with the lag too)
-    assert th == pytest.approx(-0.0373, abs=2e-4)
+    # ~126 ms to the step end (the measurement taken 30 ms before its stamp) at -0.389 rad/s
+    # scaled by the turn-rate factor 0.951: the row of 190.807, acting 0.26 s late (the grid
+    # moved with the lag too)
+    assert th == pytest.approx(-0.0466, abs=2e-4)
     assert (landmark.x, landmark.y) == pytest.approx(expected, abs=1e-9)
     # the covariance's determinant does not depend on the rotation: (r sigma_r sigma_b)^2
     config = yaml.safe_load(import_mrclam.default_config_path().read_text())['measurement_noise']
