@@ -16,15 +16,13 @@ import time
 
 import numpy as np
 from fastslam_bringup import offline
+from fastslam_robot.core.config import REPORT_ALGORITHM
 
-REPORT = dict(proposal='fastslam1', reported_covariance='particles', resampling='every_step',
-              resampler='multinomial', log_weights=False, joseph_form=False,
-              external_estimate_mode='replace')
 PARTICLE_COVARIANCE = dict(reported_covariance='particles',
                            external_estimate_mode='information_update')
 # name: (broker strategy, FastSlamConfig fields, what it is)
 METHODS = {
-    'report': ('mean', REPORT, "the report: FastSLAM 1.0, mean fusion, replace"),
+    'report': ('mean', REPORT_ALGORITHM, "the report: FastSLAM 1.0, mean fusion, replace"),
     'previous': ('covariance_intersection', PARTICLE_COVARIANCE,
                  'the previous default: particle covariances, CI, information update'),
     'fastslam2_particles': ('covariance_intersection',

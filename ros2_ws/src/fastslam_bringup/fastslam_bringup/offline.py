@@ -2,6 +2,7 @@
 
     ros2 run fastslam_bringup offline_run --scenario paper_two_robots --seeds 1,2,3,4,5
     ros2 run fastslam_bringup offline_run --mrclam path/to/MRCLAM_Dataset7 --seeds 0
+    ros2 run fastslam_bringup offline_run --algorithm report --fusion mean   # the report's
 
 A synchronous run (``run_scenario``) is deterministic: in each step every robot predicts
 through its odometry, updates with its observations and resamples, reports the landmarks
@@ -22,6 +23,7 @@ import time
 import numpy as np
 from fastslam_robot import conversions as robot_conversions
 from fastslam_robot.core import FastSlam, FastSlamConfig, InvalidInputError
+from fastslam_robot.core.config import REPORT_ALGORITHM
 from fastslam_robot.core.odometry import OdometryTrack
 from fastslam_sim import conversions as sim_conversions
 from fastslam_sim.core.models import motion_step
@@ -258,6 +260,9 @@ def main(argv=None):
     parser.add_argument('--particles', type=int, default=100)
     parser.add_argument('--fusion', default='covariance_intersection',
                         help='broker strategy, or none (default %(default)s)')
+    parser.add_argument('--algorithm', choices=('default', 'report'), default='default',
+                        help='report: the report\'s FastSLAM 1.0 (FastSlamConfig.as_in_report, '
+                        'with the run\'s noise); pair it with --fusion mean')
     parser.add_argument('--set', type=_field_value, action='append', default=[],
                         metavar='FIELD=VALUE', help='override a FastSlamConfig field '
                         '(a Python literal, e.g. proposal=fastslam2 or ess_threshold=0.3)')
@@ -268,7 +273,8 @@ def main(argv=None):
                         help='also print the pose figures of steps < K and >= K (part=before, '
                         'part=after; the landmark figures stay those of the final map)')
     options = parser.parse_args(argv)
-    overrides = dict(options.set)
+    overrides = dict(REPORT_ALGORITHM if options.algorithm == 'report' else {},
+                     **dict(options.set))
     parts = {'whole': (0, None)}
     if options.split_step is not None:
         parts.update(before=(0, options.split_step), after=(options.split_step, None))

@@ -20,6 +20,15 @@ NODE_PARAMETER_FIELDS = (
     'max_step_distance_m', 'max_step_rotation_rad')
 
 
+# The report's algorithm (FastSlamConfig.as_in_report): the fields that differ from the
+# defaults, leaving noise, particle count and limits to the caller.
+REPORT_ALGORITHM = dict(
+    proposal='fastslam1', reported_covariance='particles', resampling='every_step',
+    resampler='multinomial', log_weights=False, joseph_form=False,
+    external_estimate_mode='replace', outlier_gate_probability=0.0, outlier_gate_recovery=0,
+    motion_noise_per_m=(0.0, 0.0), motion_noise_per_rad=(0.0, 0.0))
+
+
 @dataclasses.dataclass(frozen=True)
 class FastSlamConfig:
     """Parameters of one robot's FastSLAM filter.
@@ -179,13 +188,7 @@ class FastSlamConfig:
         -------
         FastSlamConfig
         """
-        report = dict(proposal='fastslam1', reported_covariance='particles',
-                      resampling='every_step', resampler='multinomial', log_weights=False,
-                      joseph_form=False, external_estimate_mode='replace',
-                      outlier_gate_probability=0.0, outlier_gate_recovery=0,
-                      motion_noise_per_m=(0.0, 0.0), motion_noise_per_rad=(0.0, 0.0))
-        report.update(overrides)
-        return cls(**report)
+        return cls(**dict(REPORT_ALGORITHM, **overrides))
 
     def validate(self):
         """Check every field.
