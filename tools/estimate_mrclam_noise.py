@@ -350,6 +350,8 @@ def main(argv=None):
     parser.add_argument('dataset', nargs='?', default=str(DEFAULT_DATASET))
     parser.add_argument('--write', action='store_true', help=f'rewrite {CONFIG_PATH.name}')
     parser.add_argument('--write-to', help='write the configuration to this file instead')
+    parser.add_argument('--motion-noise-margin', type=float, default=MOTION_NOISE_MARGIN,
+                        help='factor on the fitted motion noise (default %(default)s)')
     part = parser.add_mutually_exclusive_group()
     part.add_argument('--fit-span', help='fit on fractions A,B of the span only (e.g. 0,0.5)')
     part.add_argument('--fit-until-s', type=float, help='fit on the first S seconds only')
@@ -367,7 +369,7 @@ def main(argv=None):
         dataset, (low, high) = dataset_span(dataset, *fractions, until_s=options.fit_until_s)
         start = max(int(robot.odometry_ns[0]) for robot in whole.robots.values())
         fitted_on = (f'{(max(low, start) - start) / 1e9:.1f}-{(high - start) / 1e9:.1f} s of its '
-                     f'step grid' + (f' (fractions {fractions[0]:g}-{fractions[1]:g})'
+                     f'step grid' + (f', fractions {fractions[0]:g}-{fractions[1]:g}'
                                      if options.fit_span else ''))
     print(f'dataset {dataset.name}: robots {", ".join(dataset.robots)}; fitted on {fitted_on}')
 
@@ -424,7 +426,7 @@ def main(argv=None):
         fitted, flat = (motion_model_ratios(corrected, m, n) for m in (model, constant))
         print(f'    window {n:4d}: mean error^2 / variance, along {fitted[0]:.2f} (constant R '
               f'{flat[0]:.2f}), heading {fitted[1]:.2f} ({flat[1]:.2f})')
-    margin = MOTION_NOISE_MARGIN
+    margin = options.motion_noise_margin
     motion_noise = [margin * model['along_floor'], 0.0, 0.0, margin * model['heading_floor']]
     per_m = [margin * model['along_per_m'], margin * model['heading_per_m']]
     per_rad = [0.0, margin * model['heading_per_rad']]
@@ -463,8 +465,10 @@ def main(argv=None):
                    straight_speed_scale=straight_scale, turn_rate_scale=turn_rate_scale,
                    measurement_delay_s=delay, motion_model=model,
                    range_std_m=round(a, 4), range_std_per_m=round(b, 4),
-                   bearing_std_rad=round(bearing_std, 4), dataset=dataset.name, fitted_on=fitted_on, odo=odo, chosen=chosen, landmarks=landmarks,
-                   inliers=inliers, median=median, scale=scale, bins=bins, gaps=gaps)
+                   bearing_std_rad=round(bearing_std, 4), dataset=dataset.name,
+                   fitted_on=fitted_on, motion_noise_margin=margin, odo=odo, chosen=chosen,
+                   landmarks=landmarks, inliers=inliers, median=median, scale=scale, bins=bins,
+                   gaps=gaps)
     if options.write or options.write_to:
         target = Path(options.write_to) if options.write_to else CONFIG_PATH
         target.write_text(config_text(figures))
@@ -496,8 +500,9 @@ def config_text(f):
 # the step period, and fastslam_node goes into OUT_BAG/run.yaml as every robot's node parameters
 # (run_scenario --replay OUT_BAG applies them).
 #
-# Chosen on {f['dataset']} ({f['fitted_on']}) by tools/estimate_mrclam_noise.py --write (run it to
-# see every figure), comparing the data with its Vicon ground truth and the surveyed landmarks.
+# Chosen on {f['dataset']}, {f['fitted_on']},
+# by tools/estimate_mrclam_noise.py --write (run it to see every figure), comparing the data
+# with its Vicon ground truth and the surveyed landmarks.
 
 measurement_noise:
   # Range/bearing residuals of {landmarks.shape[0]} landmark measurements against the range and bearing
@@ -525,7 +530,8 @@ import:
   # that minimises the mean square error of the commanded heading change against the true one
   # over 1 s windows ({min(f['lag_mse']):.2e} rad^2; {f['lag_mse'][0]:.2e} without). turn_speed_scale: true over
   # commanded distance at that lag over the 1 s windows that turn (|w| > 0.05 rad/s); per robot
-  # {', '.join(f'{v:.3f}' for v in f['robot_scales'].values())}. Fitted on {f['dataset']} ({f['fitted_on']}).
+  # {', '.join(f'{v:.3f}' for v in f['robot_scales'].values())}. Fitted on {f['dataset']},
+  # {f['fitted_on']}.
   odometry_lag_s: {f['odometry_lag_s']}
   turn_speed_scale: {f['turn_speed_scale']}
   # straight_speed_scale: true over commanded distance over the 1 s windows without a turning
@@ -552,7 +558,7 @@ fastslam_node:
   # (moving time and distance are nearly collinear here: the robots drive at one speed, so the
   # split of var_d between "per control" and "per metre" is not determined, its size is).
   # The node's R(u) = motion_noise + diag(motion_noise_per_m) |d| + diag(motion_noise_per_rad) |dth|
-  # is that fit times {MOTION_NOISE_MARGIN:g}, the margin for what a random walk does not model (the
+  # is that fit times {f['motion_noise_margin']:g}, the margin for what a random walk does not model (the
   # robots' slow heading drift, the timing jitter), chosen in docs/mrclam.md on the same part.
   motion_noise: [{_real(mn[0])}, 0.0, 0.0, {_real(mn[3])}]
   motion_noise_per_m: [{', '.join(map(_real, f['motion_noise_per_m']))}]

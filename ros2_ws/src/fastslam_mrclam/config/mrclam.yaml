@@ -3,8 +3,9 @@
 # the step period, and fastslam_node goes into OUT_BAG/run.yaml as every robot's node parameters
 # (run_scenario --replay OUT_BAG applies them).
 #
-# Chosen on MRCLAM_Dataset7 (0.0-445.7 s of its step grid (fractions 0-0.5)) by tools/estimate_mrclam_noise.py --write (run it to
-# see every figure), comparing the data with its Vicon ground truth and the surveyed landmarks.
+# Chosen on MRCLAM_Dataset7, 0.0-445.7 s of its step grid, fractions 0-0.5,
+# by tools/estimate_mrclam_noise.py --write (run it to see every figure), comparing the data
+# with its Vicon ground truth and the surveyed landmarks.
 
 measurement_noise:
   # Range/bearing residuals of 8438 landmark measurements against the range and bearing
@@ -38,7 +39,8 @@ import:
   # that minimises the mean square error of the commanded heading change against the true one
   # over 1 s windows (1.18e-03 rad^2; 3.46e-03 without). turn_speed_scale: true over
   # commanded distance at that lag over the 1 s windows that turn (|w| > 0.05 rad/s); per robot
-  # 0.748, 0.715, 0.716, 0.724, 0.750. Fitted on MRCLAM_Dataset7 (0.0-445.7 s of its step grid (fractions 0-0.5)).
+  # 0.748, 0.715, 0.716, 0.724, 0.750. Fitted on MRCLAM_Dataset7,
+  # 0.0-445.7 s of its step grid, fractions 0-0.5.
   odometry_lag_s: 0.26
   turn_speed_scale: 0.729
   # straight_speed_scale: true over commanded distance over the 1 s windows without a turning
