@@ -26,10 +26,18 @@ CORE_LINES = [
       rf'resampled_steps=\d+' for count in (24, 96, 384)),
 ]
 FUSION_LOOP_LINES = [
+    rf'fusion_loop_floor dds_round_trip_ms_median={NUMBER}',
     rf'fusion_loop scenario=paper_two_robots robots=2 particles=20 steps_per_s={NUMBER} '
-    rf'round_trip_ms_median={NUMBER} round_trip_ms_p99={NUMBER} steps_missed=0 '
-    rf'load_average={NUMBER}',  # a synchronous run: no robot misses a step
+    rf'round_trip_ms_median={NUMBER} round_trip_ms_p99={NUMBER} steps_missed=0 '  # synchronous
+    rf'load_average={NUMBER} filter_ms_per_step={NUMBER} floor_steps_per_s={NUMBER} '
+    rf'ratio_to_floor={NUMBER}',
     rf'peak_memory_mb( \w+={NUMBER}){{5}}',
+    # every node of the run profiled, each part of its step present
+    *(rf'step_breakdown scenario=paper_two_robots node={node} ms_per_step={NUMBER}'
+      + ''.join(rf' {part}={NUMBER}' for part in ('core', 'messages', 'publish', 'executor',
+                                                   'waiting'))
+      for node in ('bag_recorder', 'landmark_broker', r'robot1\.fastslam', r'robot2\.fastslam',
+                   'world_simulator')),
 ]
 RECORDER_LINES = [
     rf'{re.escape(payload)} +published 500 at +{NUMBER}/s: recorded 500 \(0 lost\), '

@@ -5,9 +5,17 @@ at once: what a lagging subscriber (a recorder) has not acknowledged yet would d
 the process. So a node stops spinning at the first signal, waits up to ``ACK_TIMEOUT_S``
 for its subscribers to acknowledge what it sent, and exits 0. A node that ends itself
 (a feeder after its last step) raises ``SystemExit`` with its status from a callback.
+
+With ``FASTSLAM_PROFILE_DIR`` set, the spin loop runs under cProfile, timed by the main
+thread's CPU time, and its statistics go to ``<dir>/<node's full name>.prof`` at exit, with
+the loop's wall time, the process's and the main thread's CPU time beside them (``.times``):
+what tools/bench_fusion_loop.py breaks a step's time down from.
 """
 import argparse
+import cProfile
+import json
 import math
+import os
 import signal
 import sys
 import time
@@ -17,6 +25,8 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
+
+PROFILE_DIR_VARIABLE = 'FASTSLAM_PROFILE_DIR'
 
 SPIN_TIMEOUT_S = 0.1  # also how soon a stop signal is acted on
 ACK_TIMEOUT_S = 5.0  # at most this long [s] for subscribers to acknowledge, at exit
@@ -117,9 +127,11 @@ def run_node(node_class, args=None, *, prog, description, epilog=None, expected_
     executor = executor_class()
     executor.add_node(node)
     status = 0
+    profile = SpinProfile.from_environment(node)
     try:
-        while not stop.count:
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        with profile:
+            while not stop.count:
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         if after_stop is not None:
             after_stop(node, executor, lambda: stop.count > 1)
         if ack_timeout_s > 0:
@@ -129,9 +141,50 @@ def run_node(node_class, args=None, *, prog, description, epilog=None, expected_
     except ExternalShutdownException:
         pass
     finally:
+        profile.save()
         if before_destroy is not None:
             before_destroy(node)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+class SpinProfile:
+    """cProfile of a node's spin loop, with its wall and CPU times (module docstring)."""
+
+    CLOCKS = {'wall_s': time.perf_counter, 'cpu_s': time.process_time,
+              'thread_cpu_s': time.thread_time}
+
+    def __init__(self, path=None):
+        self.path = path
+        self.profiler = cProfile.Profile(time.thread_time) if path else None
+        self.times = dict.fromkeys(self.CLOCKS, 0.0)
+
+    @classmethod
+    def from_environment(cls, node):
+        folder = os.environ.get(PROFILE_DIR_VARIABLE)
+        if not folder:
+            return cls()
+        name = node.get_fully_qualified_name().strip('/').replace('/', '.')
+        return cls(os.path.join(folder, name))
+
+    def __enter__(self):
+        if self.profiler:
+            self.started = {name: clock() for name, clock in self.CLOCKS.items()}
+            self.profiler.enable()
+        return self
+
+    def __exit__(self, *exc):
+        if self.profiler:
+            self.profiler.disable()
+            for name, clock in self.CLOCKS.items():
+                self.times[name] += clock() - self.started[name]
+        return False
+
+    def save(self):
+        """Write ``<path>.prof`` and ``<path>.times`` (JSON: wall_s, cpu_s, thread_cpu_s)."""
+        if self.profiler:
+            self.profiler.dump_stats(self.path + '.prof')
+            with open(self.path + '.times', 'w') as file:
+                json.dump(self.times, file)
