@@ -13,9 +13,14 @@
   <exec_depend>fastslam_msgs</exec_depend>
   <exec_depend>fastslam_util</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- rosbags, mcap and zstandard (bags) come from PyPI: requirements/project.txt -->
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <test_depend>python3-mcap-ros2-support-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

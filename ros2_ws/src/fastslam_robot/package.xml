@@ -15,8 +15,12 @@
   <exec_depend>fastslam_msgs</exec_depend>
   <exec_depend>fastslam_util</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>builtin_interfaces</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
