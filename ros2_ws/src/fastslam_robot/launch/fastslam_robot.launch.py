@@ -15,10 +15,16 @@ from launch_ros.parameter_descriptions import ParameterValue
 def generate_launch_description():
     defaults = Path(get_package_share_directory('fastslam_robot'), 'config', 'fastslam_robot.yaml')
     return LaunchDescription([
-        DeclareLaunchArgument('robot', default_value='robot1', description='Robot namespace'),
-        DeclareLaunchArgument('num_particles', default_value='100'),
-        DeclareLaunchArgument('fusion_enabled', default_value='true'),
-        DeclareLaunchArgument('use_sim_time', default_value='true'),
+        DeclareLaunchArgument('robot', default_value='robot1',
+                              description="Robot name: the node's namespace, /<robot>/..."),
+        DeclareLaunchArgument('num_particles', default_value='100',
+                              description='Particles of the filter (num_particles)'),
+        DeclareLaunchArgument('fusion_enabled', default_value='true',
+                              description='true: share landmark estimates with the broker and '
+                                          'apply its fused map; false: map alone'),
+        DeclareLaunchArgument('use_sim_time', default_value='true',
+                              description='true: follow /clock (simulator, bag player); false: '
+                                          'wall time (a real robot)'),
         Node(package='fastslam_robot', executable='fastslam_node', name='fastslam',
              namespace=LaunchConfiguration('robot'), output='screen',
              parameters=[str(defaults), {

@@ -17,8 +17,11 @@ def generate_launch_description():
                     'landmark_broker.yaml')
     return LaunchDescription([
         DeclareLaunchArgument('strategy', default_value='covariance_intersection',
-                              description='mean | inverse_covariance | covariance_intersection'),
-        DeclareLaunchArgument('use_sim_time', default_value='true'),
+                              description='Fusion strategy: mean | inverse_covariance | '
+                                          'covariance_intersection'),
+        DeclareLaunchArgument('use_sim_time', default_value='true',
+                              description='true: follow /clock (simulator, bag player); false: '
+                                          'wall time (real robots)'),
         Node(package='landmark_broker', executable='landmark_broker', name='landmark_broker',
              output='screen', parameters=[str(defaults), {
                  'strategy': LaunchConfiguration('strategy'),
