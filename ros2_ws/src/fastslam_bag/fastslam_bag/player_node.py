@@ -7,13 +7,20 @@ odom, landmark_observations and ground_truth, the true map and /clock. The messa
 republished byte for byte, grouped into steps: step k is everything stamped up to the
 observations of step k. Synchronous mode publishes step k + 1 once every robot reported
 step k, like the simulator, so a replay with the same parameters reproduces a run exactly.
+
+An observation set that a robot drops whole (from another robot or frame, out of order, a
+step not after the last: fastslam_util.observation_rules, the robot's own rule) is not
+replayed: it would be a step no robot ever reports. The player skips it, logs what it
+skipped by reason, and lists it in its timing file (``skipped_inputs``).
 """
+import collections
 import sys
 
 from rosgraph_msgs.msg import Clock
 
 from fastslam_util.conversions import seconds_to_stamp, stamp_to_seconds
 from fastslam_util.input_feeder import InputFeeder, run_feeder
+from fastslam_util.observation_rules import ObservationSequence
 from fastslam_util.parameters import descriptor
 
 from .bag_io import BagError, read_raw_messages
@@ -40,6 +47,9 @@ class ReplaySteps:
         step also holds the inputs stamped after it (the tail of a dataset's odometry).
     step_period_s : float
         Median time between steps (for free-running replay at the data's own rate).
+    skipped : collections.Counter
+        Observation sets left out, by the reason the robots would reject them (a robot's
+        body frame is its odometry's child frame: it checks both against it).
     """
 
     def __init__(self, bag, robots=None):
@@ -59,33 +69,56 @@ class ReplaySteps:
             if robots and robot not in robots:
                 continue
             step = message.step if msgtype == OBSERVATIONS_TYPE else None
-            inputs.append((stamp_to_seconds(message.header.stamp), INPUTS.index(kind), robot, kind, raw, step))
+            inputs.append((stamp_to_seconds(message.header.stamp), INPUTS.index(kind), robot,
+                           kind, raw, step, message))
         self.robots = list(robots) if robots else sorted(found)
         missing = sorted(set(self.robots) - found)
         if missing:
             raise BagError(bag, f'no inputs of {", ".join(missing)} '
                                 f'(robots in the bag: {", ".join(sorted(found)) or "none"})')
         inputs.sort(key=lambda entry: entry[:2])
+        inputs = self._without_rejected_observations(inputs)
         self.steps = []
         # A step ends when every robot has published its observations of that step.
         step_stamps = {}
-        for stamp, _, _, _, _, step in inputs:
+        for stamp, _, _, _, _, step, _ in inputs:
             if step is not None:
                 step_stamps[step] = max(stamp, step_stamps.get(step, stamp))
         position = 0
         for step, end in sorted(step_stamps.items()):
             group = []
             while position < len(inputs) and inputs[position][0] <= end:
-                _, _, robot, kind, raw, _ = inputs[position]
+                _, _, robot, kind, raw, _, _ = inputs[position]
                 group.append((robot, kind, raw))
                 position += 1
             self.steps.append((step, end, group))
         if self.steps:
-            self.steps[-1][2].extend((robot, kind, raw) for _, _, robot, kind, raw, _
+            self.steps[-1][2].extend((robot, kind, raw) for _, _, robot, kind, raw, _, _
                                      in inputs[position:])
         stamps = sorted(step_stamps.values())
         gaps = sorted(b - a for a, b in zip(stamps, stamps[1:])) or [1.0]
         self.step_period_s = gaps[len(gaps) // 2] or 1.0
+
+    def _without_rejected_observations(self, inputs):
+        """``inputs`` (in stamp order) less the observation sets a robot would reject."""
+        base_frames = {}
+        for _, _, robot, kind, _, _, message in inputs:
+            if kind == 'odom':
+                base_frames.setdefault(robot, message.child_frame_id)
+        sequences = {robot: ObservationSequence(robot, base_frames.get(robot, f'{robot}/base_link'))
+                     for robot in self.robots}
+        self.skipped = collections.Counter()
+        kept = []
+        for entry in inputs:
+            stamp, _, robot, kind, _, step, message = entry
+            if kind == 'landmark_observations':
+                rejection = sequences[robot].take(message.robot_id, message.header.frame_id,
+                                                  stamp, step)
+                if rejection is not None:
+                    self.skipped[rejection[0]] += 1
+                    continue
+            kept.append(entry)
+        return kept
 
 
 class BagPlayerNode(InputFeeder):
@@ -99,8 +132,13 @@ class BagPlayerNode(InputFeeder):
         selection = [r.strip() for r in self.value('robots').split(',') if r.strip()]
         self.replay = ReplaySteps(bag, selection)
         self.setup_feeder(self.replay.robots, self.replay.step_period_s, len(self.replay.steps))
+        self.skipped_inputs = dict(sorted(self.replay.skipped.items()))
         self.get_logger().info(f'replaying {bag}: {len(self.replay.robots)} robot(s), '
                                f'{len(self.replay.steps)} steps, {self.mode}')
+        if self.skipped_inputs:
+            self.get_logger().warning(
+                f'skipping {sum(self.skipped_inputs.values())} observation set(s) the robots '
+                f'would reject, by reason: {self.skipped_inputs}')
 
     def publish_start(self):
         if self.replay.truth_map is not None:

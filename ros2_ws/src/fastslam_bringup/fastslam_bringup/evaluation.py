@@ -22,8 +22,15 @@ Matching
 * Landmark errors come from the whole map each robot publishes after every step
   (``/R/landmarks``) against the true map (``/landmarks/ground_truth``); a landmark not
   yet in a robot's map has a NaN error at that step.
+* Only what a robot accepted counts. A robot publishes its map (``/R/landmarks``) after
+  every step it runs, with that step's index and its observations' stamp; an observation
+  set (``/R/landmark_observations``) is evaluated only if the robot ran it, i.e. published
+  a map with the same step and stamp. Any other (one the robot rejected: injected, out of
+  order, from the wrong frame, ...) is skipped and counted (``observation_sets_skipped``),
+  so it can neither renumber a step nor add a sighting. What each robot itself says it
+  rejected, by reason, is its last ``/R/status`` (``rejected_inputs``).
 * A landmark is *shared* when two or more robots observe it during the run (from the
-  observation topics); ``first_common_landmark_step`` is the first step at which a robot
+  observation sets they ran); ``first_common_landmark_step`` is the first step at which a robot
   observes a landmark another robot observed at an earlier or the same step, i.e. the
   smallest, over landmarks, second-earliest first sighting.
 
@@ -58,14 +65,16 @@ run) and ``stepping_s`` [s] (stepping only, without start-up).
     map), ``landmarks_not_in_true_map`` (final-map ids the true map lacks, not scored);
     ``landmark_rmse_m`` over its final map; ``shared_landmarks_mapped`` and
     ``shared_landmark_rmse_m`` over the shared landmarks of its final map;
-    ``landmark_nees_mean`` and ``landmark_nees_within_95`` (2 dof) over its final map.
+    ``landmark_nees_mean`` and ``landmark_nees_within_95`` (2 dof) over its final map;
+    ``observation_sets_skipped`` (in the bag, not run by the robot: not evaluated) and
+    ``rejected_inputs`` (reason to count, from its last status; null without one).
     A consistent estimator has a mean NEES of the dof (3 or 2) and 95 % within the bound;
     a larger mean means overconfident covariances.
 """
 import json
 import math
 import re
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +98,7 @@ ROBOT_TOPIC_TYPES = {
     'pose': 'geometry_msgs/msg/PoseWithCovarianceStamped',
     'landmarks': 'fastslam_msgs/msg/LandmarkEstimateArray',
     'landmark_observations': 'fastslam_msgs/msg/LandmarkObservationArray',
+    'status': 'fastslam_msgs/msg/RobotStatus',
 }
 ROBOT_TOPIC = re.compile(r'^/([^/]+)/(' + '|'.join(ROBOT_TOPIC_TYPES) + r')$')
 
@@ -296,6 +306,12 @@ class RunSeries:
         Messages per topic in the bag.
     bag_duration_s : float
         Span of the log times [s] of the evaluated topics.
+    skipped_observations : dict of str to int
+        Robot to the number of its observation sets not evaluated: the robot did not run
+        them (see the module docstring).
+    rejected_inputs : dict of str to dict of str to int
+        Robot to what its last status says it rejected, by reason (robots without a
+        status are left out).
     """
 
     landmark_ids: np.ndarray
@@ -303,6 +319,8 @@ class RunSeries:
     robots: dict
     message_counts: dict
     bag_duration_s: float
+    skipped_observations: dict = field(default_factory=dict)
+    rejected_inputs: dict = field(default_factory=dict)
 
     def first_sightings(self):
         """Landmark id to ``{robot: first step it observed the landmark}``."""
@@ -438,7 +456,9 @@ class RunRecords:
 
     def __init__(self):
         self.truth, self.estimates, self.maps = {}, {}, {}
-        self.first_seen, self.step_of_stamp = {}, {}
+        self.step_of_stamp, self.map_stamps = {}, {}
+        self.observations = {}  # robot -> [(step, stamp [ns], landmark ids)], as logged
+        self.rejected = {}  # robot -> {reason: count}, from its last status
 
     def add_truth(self, robot, stamp_ns, pose):
         """A true pose ``(x, y, yaw)``."""
@@ -452,27 +472,55 @@ class RunRecords:
         """A robot's whole map after ``step``: ids (L,), means (L, 2), covariances (L, 2, 2)."""
         self.maps.setdefault(robot, {})[int(step)] = (ids, means, covariances)
         self.step_of_stamp.setdefault(robot, {})[stamp_ns] = int(step)
+        self.map_stamps.setdefault(robot, []).append((int(step), stamp_ns))
 
     def add_observations(self, robot, step, stamp_ns, landmark_ids):
-        """The landmarks a robot observed in ``step``."""
-        seen = self.first_seen.setdefault(robot, {})
-        for landmark_id in landmark_ids:
-            seen.setdefault(int(landmark_id), int(step))
-        self.step_of_stamp.setdefault(robot, {})[stamp_ns] = int(step)
+        """An observation set of ``step``: the landmarks it holds. It counts only if the
+        robot ran it (a map of the same step and stamp, :meth:`add_map`)."""
+        self.observations.setdefault(robot, []).append(
+            (int(step), stamp_ns, [int(landmark_id) for landmark_id in landmark_ids]))
+
+    def add_rejections(self, robot, reasons, counts):
+        """What a robot's status says it rejected so far (the last one counts)."""
+        self.rejected[robot] = {str(reason): int(count) for reason, count in zip(reasons, counts)}
+
+    def accepted_observations(self, robot):
+        """``(first_seen, skipped)``: landmark id to the first step the robot observed it,
+        over the observation sets it ran, and how many of its sets it did not run."""
+        ran = self._map_stamps(robot)
+        first_seen, skipped = {}, 0
+        for step, stamp_ns, landmark_ids in self.observations.get(robot, []):
+            if stamp_ns not in ran.get(step, ()):
+                skipped += 1
+                continue
+            for landmark_id in landmark_ids:
+                if step < first_seen.get(landmark_id, step + 1):
+                    first_seen[landmark_id] = step
+        return first_seen, skipped
+
+    def _map_stamps(self, robot):
+        stamps = {}
+        for step, stamp_ns in self.map_stamps.get(robot, []):
+            stamps.setdefault(step, set()).add(stamp_ns)
+        return stamps
 
     def series(self, true_ids, true_positions, message_counts=None, bag_duration_s=0.0):
         """The :class:`RunSeries` of the records against the true map (any order)."""
         order = np.argsort(true_ids, kind='stable')
         landmark_ids = np.asarray(true_ids)[order]
         landmark_positions = np.asarray(true_positions, dtype=np.float64)[order]
+        accepted = {name: self.accepted_observations(name) for name in sorted(self.truth)}
         robots = {name: _robot_series(landmark_ids, landmark_positions, self.truth[name],
                                       self.estimates.get(name, {}), self.maps.get(name, {}),
-                                      self.first_seen.get(name, {}),
-                                      self.step_of_stamp.get(name, {}))
+                                      accepted[name][0], self.step_of_stamp.get(name, {}))
                   for name in sorted(self.truth)}
         return RunSeries(landmark_ids=landmark_ids, landmark_positions=landmark_positions,
                          robots=robots, message_counts=dict(sorted((message_counts or {}).items())),
-                         bag_duration_s=bag_duration_s)
+                         bag_duration_s=bag_duration_s,
+                         skipped_observations={name: skipped
+                                               for name, (_, skipped) in accepted.items()},
+                         rejected_inputs={name: dict(sorted(self.rejected[name].items()))
+                                          for name in sorted(self.truth) if name in self.rejected})
 
 
 def read_run(bag_path):
@@ -508,7 +556,10 @@ def read_run(bag_path):
             continue  # e.g. /landmarks/ground_truth, which looks like a robot's
         robot, kind = robot_topic.groups()
         stamp = stamp_to_nanoseconds(msg.header.stamp)
-        if kind == 'ground_truth':
+        if kind == 'status':
+            if hasattr(msg, 'rejected_reasons'):
+                records.add_rejections(robot, msg.rejected_reasons, msg.rejected_counts)
+        elif kind == 'ground_truth':
             records.add_truth(robot, stamp, _pose_xyyaw(msg.pose))
         elif kind == 'pose':
             covariance = np.asarray(msg.pose.covariance, dtype=np.float64).reshape(6, 6)
@@ -538,6 +589,8 @@ def save_series(series, path):
         'message_topics': np.array(list(series.message_counts), dtype=str),
         'message_counts': np.array(list(series.message_counts.values()), dtype=np.int64),
         'bag_duration_s': np.float64(series.bag_duration_s),
+        'inputs_json': np.array(json.dumps({'skipped_observations': series.skipped_observations,
+                                            'rejected_inputs': series.rejected_inputs})),
     }
     for name, robot in series.robots.items():
         for field in fields(RobotSeries):
@@ -564,7 +617,8 @@ def load_series(path):
                 robots=robots,
                 message_counts=dict(zip(data['message_topics'].tolist(),
                                         data['message_counts'].tolist())),
-                bag_duration_s=float(data['bag_duration_s']))
+                bag_duration_s=float(data['bag_duration_s']),
+                **(json.loads(str(data['inputs_json'])) if 'inputs_json' in data else {}))
     except (OSError, ValueError, KeyError) as err:
         raise EvaluationError(f'{path}: not a readable series file: {err}') from None
 
@@ -592,7 +646,7 @@ def load_run_metadata(run_dir):
     return metadata
 
 
-def _robot_summary(robot, landmark_ids, shared_ids):
+def _robot_summary(robot, landmark_ids, shared_ids, skipped=0, rejected=None):
     position_errors = robot.position_error_m
     heading_errors = robot.heading_error_rad
     pose_nees = robot.pose_nees
@@ -623,6 +677,8 @@ def _robot_summary(robot, landmark_ids, shared_ids):
         'shared_landmark_rmse_m': rmse(final_errors[shared]),
         'landmark_nees_mean': _mean_or_none(final_nees[known]),
         'landmark_nees_within_95': _fraction_within(final_nees[known], LANDMARK_NEES_BOUND_95),
+        'observation_sets_skipped': int(skipped),
+        'rejected_inputs': rejected,
     }
 
 
@@ -644,7 +700,9 @@ def summarize(series, metadata=None, bag_path=None):
     """
     metadata = metadata or {}
     shared_ids = series.shared_landmark_ids
-    robots = {name: _robot_summary(robot, series.landmark_ids, shared_ids)
+    robots = {name: _robot_summary(robot, series.landmark_ids, shared_ids,
+                                   series.skipped_observations.get(name, 0),
+                                   series.rejected_inputs.get(name))
               for name, robot in series.robots.items()}
     steps_evaluated = max(robot['pose_steps'] for robot in robots.values())
     final_steps = [robot['final_step'] for robot in robots.values()

@@ -83,15 +83,16 @@ class SyntheticBag:
                                                           pose=self._pose(x, y, yaw))
         self.add(f'/{robot}/ground_truth', 'geometry_msgs/msg/PoseStamped', stamp_ns + 1, msg)
 
-    def observations(self, robot, step, landmark_ids):
-        """``/robot/landmark_observations`` of step ``step`` (body-frame x, y are dummies)."""
+    def observations(self, robot, step, landmark_ids, stamp_ns=None, frame_id=None):
+        """``/robot/landmark_observations`` of step ``step`` (body-frame x, y are dummies),
+        stamped as that step (or ``stamp_ns``), in the robot's body frame (or ``frame_id``)."""
         observation = self._type('fastslam_msgs/msg/LandmarkObservation')
         entries = [observation(landmark_id=int(landmark_id), x=1.0, y=0.0, has_covariance=False,
                                covariance=np.zeros(4)) for landmark_id in landmark_ids]
-        stamp_ns = step_stamp_ns(step)
+        stamp_ns = step_stamp_ns(step) if stamp_ns is None else stamp_ns
         msg = self._type('fastslam_msgs/msg/LandmarkObservationArray')(
-            header=self._header(stamp_ns, f'{robot}/base_link'), robot_id=robot, step=step,
-            observations=entries)
+            header=self._header(stamp_ns, f'{robot}/base_link' if frame_id is None else frame_id),
+            robot_id=robot, step=step, observations=entries)
         self.add(f'/{robot}/landmark_observations',
                  'fastslam_msgs/msg/LandmarkObservationArray', stamp_ns + 2, msg)
 
@@ -112,6 +113,18 @@ class SyntheticBag:
         stamp_ns = step_stamp_ns(step)
         self.add(f'/{robot}/landmarks', 'fastslam_msgs/msg/LandmarkEstimateArray', stamp_ns + 4,
                  self._estimate_array(stamp_ns, robot, step, landmarks, (robot,)))
+
+    def status(self, robot, step, rejected):
+        """``/robot/status`` after ``step`` with ``rejected`` ({reason: count}) so far."""
+        msg = self._type('fastslam_msgs/msg/RobotStatus')(
+            header=self._header(step_stamp_ns(step)), robot_id=robot, step=step,
+            steps_processed=step + 1, particles=10, effective_sample_size=10.0, resampled=True,
+            landmarks_mapped=0, fused_estimates_applied=0, degenerate_weight_recoveries=0,
+            broker_wait_timeouts=0, fusion_round_trip_ms=0.0,
+            rejected_reasons=list(rejected), rejected_counts=np.array(
+                list(rejected.values()), dtype=np.uint64))
+        self.add(f'/{robot}/status', 'fastslam_msgs/msg/RobotStatus', step_stamp_ns(step) + 5,
+                 msg)
 
     def clock(self, stamp_ns):
         """``/clock`` at ``stamp_ns``."""
@@ -171,7 +184,7 @@ def _landmark_map(step, sightings, offsets):
             for landmark_id, first in sorted(sightings.items()) if first <= step]
 
 
-def reference_bag(bag_dir):
+def reference_bag(bag_dir, extra=None):
     """Write the reference run's bag to ``bag_dir`` and return the directory.
 
     Besides the per-step topics it holds the true map once, one ``/clock`` per step and,
@@ -201,6 +214,8 @@ def reference_bag(bag_dir):
         bag.pose('robot2', stamp_ns, x, y + ROBOT2_ERRORS[step % 2], yaw, ROBOT2_COVARIANCE)
         bag.landmarks('robot2', step, _landmark_map(step, ROBOT2_SIGHTINGS,
                                                     ROBOT2_LANDMARK_OFFSETS))
+    if extra is not None:  # more messages, e.g. inputs the robots rejected
+        extra(bag)
     return bag.write(bag_dir)
 
 

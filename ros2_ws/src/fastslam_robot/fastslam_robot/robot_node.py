@@ -18,6 +18,7 @@ import time
 import numpy as np
 from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, RobotStatus
 from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
+from fastslam_util.observation_rules import observation_set_rejection
 from fastslam_util.parameters import declare_parameters, descriptor
 from fastslam_util.qos import reliable_keep_last
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
@@ -252,19 +253,14 @@ class FastSlamNode(Node):
     def on_observations(self, msg):
         """Queue an observation set; a bad one is dropped whole, before it becomes a step."""
         stamp = conversions.stamp_to_seconds(msg.header.stamp)
-        if msg.robot_id and msg.robot_id != self.robot_id:
-            self.reject('observation_wrong_robot', f'robot_id {msg.robot_id!r}')
-        elif msg.header.frame_id != self.base_frame:
-            self.reject('observation_wrong_frame', f'frame {msg.header.frame_id!r}')
-        elif stamp <= self.last_observation_stamp:
-            self.reject('observation_out_of_order', f'stamp {stamp} after '
-                        f'{self.last_observation_stamp}')
-        elif self.ahead_of_clock(stamp):
-            self.reject('observation_stamp_in_future', f'stamp {stamp}')
-        elif self.last_step is not None and msg.step <= self.last_step:
-            self.reject('observation_step_out_of_order', f'step {msg.step} after {self.last_step}')
-        elif any(pending.step == msg.step for pending in self.pending):
-            self.reject('observation_duplicate', f'step {msg.step}')
+        # The rule the bag player applies to a recorded run too (fastslam_util).
+        rejection = observation_set_rejection(
+            msg.robot_id, msg.header.frame_id, stamp, msg.step, robot=self.robot_id,
+            base_frame=self.base_frame, last_stamp_s=self.last_observation_stamp,
+            last_step=self.last_step, pending_steps={pending.step for pending in self.pending},
+            stamp_in_future=self.ahead_of_clock(stamp))
+        if rejection is not None:
+            self.reject(*rejection)
         else:
             try:
                 observations = conversions.observations_from_message(msg)

@@ -62,8 +62,9 @@ FEEDER_PARAMETERS = [
     ('map_frame', 'map', descriptor('World frame of ground truth')),
     ('timing_file', '', descriptor(
         'If set, a JSON file written at the end: steps, startup_s (waiting for the nodes), '
-        'stepping_s (first step to the robots\' last report), wall time, and '
-        'rejected_statuses (count per reason)')),
+        'stepping_s (first step to the robots\' last report), wall time, '
+        'rejected_statuses (count per reason) and skipped_inputs (inputs of the source not '
+        'sent, per reason: a bag\'s observation sets the robots would reject)')),
 ]
 
 
@@ -93,6 +94,7 @@ class InputFeeder(Node):
         self.step_allowed = True  # synchronous mode under a rate cap: the cap allows a step
         self.next_progress = PROGRESS_EVERY_FRACTION
         self.rejections = collections.Counter()  # statuses not counted, per reason
+        self.skipped_inputs = {}  # inputs of the source not sent, per reason (a subclass's)
         self.rejection_log = Throttle()
 
     def value(self, name):
@@ -225,7 +227,8 @@ class InputFeeder(Node):
         timing = {'steps': self.steps_published,
                   'startup_s': self.first_step_at - self.started_at,
                   'stepping_s': now - self.first_step_at,
-                  'rejected_statuses': dict(sorted(self.rejections.items()))}
+                  'rejected_statuses': dict(sorted(self.rejections.items())),
+                  'skipped_inputs': dict(self.skipped_inputs)}
         self.get_logger().info(
             f'done: {timing["steps"]} steps in {timing["stepping_s"]:.2f} s '
             f'({timing["steps"] / max(timing["stepping_s"], 1e-9):.0f} steps/s) after '
