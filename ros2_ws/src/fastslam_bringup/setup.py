@@ -26,6 +26,7 @@ setup(
             'evaluate_run = fastslam_bringup.evaluate_run:main',
             'experiment_report = fastslam_bringup.experiment_report:main',
             'offline_run = fastslam_bringup.offline:main',
+            'foxglove_live = fastslam_bringup.foxglove_live:main',
         ],
     },
 )

@@ -136,6 +136,10 @@ def parse_args(argv):
     parser.add_argument('--timeout-s', type=float, default=900.0,
                         help='give up when the run takes longer (default %(default)s)')
     parser.add_argument('--no-evaluate', action='store_true', help='skip the evaluation')
+    parser.add_argument('--live', type=int, metavar='PORT', default=None,
+                        help='serve the run live on a Foxglove WebSocket server at '
+                             'ws://localhost:PORT (the foxglove_live node); with --rate-hz '
+                             'to watch it at a human pace')
     parser.add_argument('--startup-timeout-s', type=float, default=60.0,
                         help='wall time the simulator (or player) waits for every node before '
                              'the first step (default %(default)s)')
@@ -326,6 +330,9 @@ def execute(plan, out):
     try:
         start_node('recorder', [executable('fastslam_bag', 'bag_recorder'), '--ros-args'],
                    recorder_parameters, 'recorder.yaml')
+        if options.live is not None:  # before the nodes, so it serves them from the start
+            start_node('foxglove_live', [executable('fastslam_bringup', 'foxglove_live'),
+                                         '--ros-args'], {'port': options.live}, 'live.yaml')
         if plan.fusion != 'none':
             start_node('landmark_broker', [executable('landmark_broker', 'landmark_broker'),
                                            '--ros-args'], plan.broker_parameters(), 'broker.yaml')

@@ -1,0 +1,121 @@
+"""The live view: foxglove_live serves a running system's topics to a Foxglove client.
+
+Real processes over DDS: a node publishes a robot's status and its (latched) map, as the
+FastSLAM node does; ``foxglove_live`` runs beside it; a WebSocket client speaking the
+Foxglove protocol (what the Foxglove app does: subprotocol foxglove.sdk.v1, JSON
+``serverInfo`` / ``advertise`` / ``subscribe``, binary message frames) subscribes to the
+channels and decodes the custom fastslam_msgs messages from the schemas the server
+advertised alone, with rosbags' type system on an empty typestore: nothing of the
+workspace is used to decode.
+"""
+import asyncio
+import json
+import socket
+import struct
+import textwrap
+import time
+
+import pytest
+from fastslam_bringup.launcher import executable
+
+websockets = pytest.importorskip('websockets')
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+
+PUBLISHER = textwrap.dedent('''
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from fastslam_msgs.msg import LandmarkEstimate, LandmarkEstimateArray, RobotStatus
+    rclpy.init()
+    node = rclpy.create_node('fake_robot', namespace='robot1')
+    status = node.create_publisher(RobotStatus, 'status', 10)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    landmarks = node.create_publisher(LandmarkEstimateArray, 'landmarks', latched)
+    the_map = LandmarkEstimateArray(source='robot1', step=7, landmarks=[
+        LandmarkEstimate(landmark_id=3, x=1.5, y=-2.25, covariance=[0.01, 0.0, 0.0, 0.02],
+                         observation_count=4, contributing_robots=['robot1'])])
+    the_map.header.frame_id = 'map'
+    landmarks.publish(the_map)  # once: a late client gets it from the latched history
+    step = 0
+    def tick():
+        global step
+        status.publish(RobotStatus(robot_id='robot1', step=step, particles=100,
+                                   rejected_reasons=['observation_wrong_frame'],
+                                   rejected_counts=[1]))
+        step += 1
+    node.create_timer(0.05, tick)
+    rclpy.spin(node)
+''')
+
+
+def free_port():
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+async def receive_live(port, topics, deadline_s=40.0):
+    """Connect as the Foxglove app does, subscribe to ``topics``, and return per topic the
+    channel advertised and the first message decoded from its schema."""
+    decoded, channels, subscribed = {}, {}, {}
+    end = time.monotonic() + deadline_s
+    connection = None
+    while connection is None:  # the server starts with the node
+        try:
+            connection = await websockets.connect(
+                f'ws://127.0.0.1:{port}', subprotocols=['foxglove.sdk.v1', 'foxglove.websocket.v1'],
+                max_size=None)
+        except OSError:
+            if time.monotonic() > end:
+                raise
+            await asyncio.sleep(0.2)
+    async with connection as ws:
+        assert ws.subprotocol == 'foxglove.sdk.v1'
+        while set(decoded) != set(topics):
+            frame = await asyncio.wait_for(ws.recv(), max(0.1, end - time.monotonic()))
+            if isinstance(frame, str):
+                message = json.loads(frame)
+                if message['op'] == 'advertise':
+                    for channel in message['channels']:
+                        if channel['topic'] in topics and channel['topic'] not in channels:
+                            channels[channel['topic']] = channel
+                            subscription = len(subscribed) + 1
+                            subscribed[subscription] = channel
+                            await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                                {'id': subscription, 'channelId': channel['id']}]}))
+                continue
+            opcode, subscription, _ = struct.unpack_from('<BIQ', frame)
+            assert opcode == 1  # message data
+            channel = subscribed[subscription]
+            if channel['topic'] in decoded:
+                continue
+            typestore = get_typestore(Stores.EMPTY)
+            typestore.register(get_types_from_msg(channel['schema'], channel['schemaName']))
+            decoded[channel['topic']] = typestore.deserialize_cdr(frame[13:],
+                                                                  channel['schemaName'])
+    return channels, decoded
+
+
+def test_a_foxglove_client_decodes_the_live_custom_messages(nodes, ros_env):
+    import sys
+    nodes.start('fake_robot', [sys.executable, '-c', PUBLISHER])
+    port = free_port()
+    nodes.start('foxglove_live', [executable('fastslam_bringup', 'foxglove_live'),
+                                  '--ros-args', '-p', f'port:={port}'])
+    channels, decoded = asyncio.run(receive_live(port, ['/robot1/status', '/robot1/landmarks']))
+    for topic, name in [('/robot1/status', 'fastslam_msgs/msg/RobotStatus'),
+                        ('/robot1/landmarks', 'fastslam_msgs/msg/LandmarkEstimateArray')]:
+        channel = channels[topic]
+        assert (channel['encoding'], channel['schemaEncoding'], channel['schemaName']) == (
+            'cdr', 'ros2msg', name)
+        assert 'MSG: std_msgs/Header' in channel['schema']  # dependencies travel along
+    status = decoded['/robot1/status']
+    assert status.robot_id == 'robot1' and status.particles == 100
+    assert list(status.rejected_reasons) == ['observation_wrong_frame']
+    assert list(status.rejected_counts) == [1]
+    the_map = decoded['/robot1/landmarks']  # published once, before the client came
+    assert (the_map.source, the_map.step, the_map.header.frame_id) == ('robot1', 7, 'map')
+    [estimate] = the_map.landmarks
+    assert (estimate.landmark_id, estimate.x, estimate.y) == (3, 1.5, -2.25)
+    assert list(estimate.covariance) == [0.01, 0.0, 0.0, 0.02]
+    assert list(estimate.contributing_robots) == ['robot1']
