@@ -163,7 +163,7 @@ def test_test_dependencies_cover_what_the_tests_import(package):
 
 def test_the_simulation_bringup_declares_every_executable_it_starts():
     """run_scenario and the whole-run launch file start these packages' executables."""
-    started = started_packages(python_files('fastslam_bringup', tests=False))
+    started = started_packages(python_files('fastslam_bringup', tests=False)) - {'fastslam_bringup'}
     assert {'fastslam_sim', 'fastslam_robot', 'landmark_broker', 'fastslam_bag'} <= started
     assert started <= declared('fastslam_bringup', ('exec_depend',))
 
