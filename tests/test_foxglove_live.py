@@ -119,3 +119,25 @@ def test_a_foxglove_client_decodes_the_live_custom_messages(nodes, ros_env):
     assert (estimate.landmark_id, estimate.x, estimate.y) == (3, 1.5, -2.25)
     assert list(estimate.covariance) == [0.01, 0.0, 0.0, 0.02]
     assert list(estimate.contributing_robots) == ['robot1']
+
+
+def test_the_shipped_views_show_topics_a_run_publishes():
+    """The Foxglove layout and the RViz config name only topics of a run (robot1..robot4)."""
+    from pathlib import Path
+
+    import yaml
+    from fastslam_bringup.run_scenario import run_topics
+    viz = Path(__file__).resolve().parents[1] / 'ros2_ws/src/fastslam_bringup/viz'
+    published = {name for name, _, _ in run_topics([f'robot{i}' for i in range(1, 5)], 'mean')}
+    published |= {'/tf', '/tf_static', '/diagnostics'}
+    layout = json.loads((viz / 'fastslam.foxglove-layout.json').read_text())
+    panels = layout['configById']
+    shown = set(panels['3D!fastslam']['topics'])
+    shown |= {path['value'].split('.')[0] for name, panel in panels.items()
+              if name.startswith('Plot!') for path in panel['paths']}
+    assert shown and shown <= published, shown - published
+    rviz = yaml.safe_load((viz / 'fastslam.rviz').read_text())
+    assert rviz['Visualization Manager']['Global Options']['Fixed Frame'] == 'map'
+    topics = {display['Topic']['Value'] for display in rviz['Visualization Manager']['Displays']
+              if 'Topic' in display}
+    assert topics and topics <= published, topics - published
