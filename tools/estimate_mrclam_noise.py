@@ -68,6 +68,7 @@ CHOSEN_WINDOW = 335
 MOTION_NOISE_MARGIN = 1.5
 GATE_PROBABILITY = 0.999
 GATE_RECOVERY = 5
+PROPOSAL = 'fastslam2'  # chosen on the fitted part (docs/mrclam.md)
 MAX_INCREMENT_S = 0.1  # increments across longer odometry gaps are left out of the statistics
 OUTLIER_SIGMAS = 5.0
 RANGE_BINS_M = np.arange(0.0, 10.0, 1.0)
@@ -575,6 +576,9 @@ fastslam_node:
   max_step_distance_m: {NODE_BOUNDS['max_step_distance_m']}        # |d| of one increment: at most 0.086 m/s over a 1.4 s odometry gap
   max_step_rotation_rad: {NODE_BOUNDS['max_step_rotation_rad']}      # |dth| of one increment: at most 0.57 rad/s over 1.4 s
   initial_pose_from_odometry: true  # odometry starts at the true start pose (the dataset gives it)
+  # FastSLAM 2.0's proposal (each pose sampled given the step's observations): on the fitted
+  # part more accurate than 1.0 at the same consistency (docs/mrclam.md).
+  proposal: "{PROPOSAL}"
   resampling: "ess"
   ess_threshold: 0.5
   visualization_every_n_steps: 25  # particles, path and markers every 5 s of data

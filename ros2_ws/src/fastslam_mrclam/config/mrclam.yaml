@@ -88,6 +88,9 @@ fastslam_node:
   max_step_distance_m: 0.5        # |d| of one increment: at most 0.086 m/s over a 1.4 s odometry gap
   max_step_rotation_rad: 1.0      # |dth| of one increment: at most 0.57 rad/s over 1.4 s
   initial_pose_from_odometry: true  # odometry starts at the true start pose (the dataset gives it)
+  # FastSLAM 2.0's proposal (each pose sampled given the step's observations): on the fitted
+  # part more accurate than 1.0 at the same consistency (docs/mrclam.md).
+  proposal: "fastslam2"
   resampling: "ess"
   ess_threshold: 0.5
   visualization_every_n_steps: 25  # particles, path and markers every 5 s of data
