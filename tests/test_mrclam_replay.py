@@ -31,9 +31,10 @@ ROBOTS = ('robot3', 'robot4')
 DURATION_S = 300.0
 STEPS = 1500
 # Dead reckoning: 0.79 m (robot3) and 1.69 m (robot4) pose RMSE over these 300 s. Offline
-# runs of the same core over 6 seeds (as tools/estimate_mrclam_noise.py --filter-check runs
-# it) give the filter 0.17-0.45 m and 0.61-1.11 m: at most 0.65 of dead reckoning. A filter
-# that ignores its observations scores 1.0, one that mistransforms them diverges.
+# runs of the core over 6 seeds, with the parameters of before their refit on the first half
+# (docs/mrclam_history.md), gave the filter 0.17-0.45 m and 0.61-1.11 m: at most 0.65 of dead
+# reckoning. A filter that ignores its observations scores 1.0, one that mistransforms them
+# diverges.
 RMSE_FRACTION_OF_DEAD_RECKONING = 0.8
 ABSOLUTE_RMSE_BOUND_M = {'robot3': 0.6, 'robot4': 1.3}
 
