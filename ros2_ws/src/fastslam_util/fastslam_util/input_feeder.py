@@ -13,7 +13,7 @@ import time
 from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, RobotStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Header
@@ -255,4 +255,4 @@ def run_feeder(node_class, args, prog, description, expected_errors):
     waiting for the nodes, 2 for a bad parameter or input file (``expected_errors``)."""
     return run_node(node_class, args, prog=prog, description=description,
                     expected_errors=expected_errors, error_status=2,
-                    executor_class=SingleThreadedExecutor)
+                    executor_class=EventsExecutor)
