@@ -14,12 +14,13 @@ cannot resolve stops the install. So, per package:
 """
 import ast
 import re
-import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
 import pytest
 import yaml
+
+from source_imports import imported_modules
 
 REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / 'ros2_ws' / 'src'
@@ -73,22 +74,6 @@ def python_files(package, tests):
     root = SRC / package
     return sorted(path for path in root.rglob('*.py') if path.name != 'setup.py'
                   and ('test' in path.relative_to(root).parts) == tests)
-
-
-def imported_modules(paths, local=()):
-    """Top-level names imported (absolutely) by ``paths``, without the standard library
-    and the modules ``local`` (a test folder's helpers)."""
-    found = set()
-    for path in paths:
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, ast.Import):
-                names = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                names = [node.module]
-            else:
-                continue
-            found.update(name.split('.')[0] for name in names)
-    return found - set(sys.stdlib_module_names) - set(local)
 
 
 def console_scripts(package):

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from source_imports import imported_modules
+
 REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / 'ros2_ws' / 'src'
 INSTALL = REPO / 'ros2_ws' / 'install'
@@ -44,17 +46,7 @@ def declared_dependencies(package, tags=('depend', 'exec_depend', 'build_depend'
 
 def imported_workspace_packages(paths):
     """Workspace packages that the Python files ``paths`` import (by top-level name)."""
-    found = set()
-    for path in paths:
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, ast.Import):
-                names = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                names = [node.module]
-            else:
-                continue
-            found.update(name.split('.')[0] for name in names if name.split('.')[0] in LAYERS)
-    return found
+    return imported_modules(paths) & set(LAYERS)
 
 
 def sources(package):

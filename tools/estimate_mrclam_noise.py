@@ -168,24 +168,37 @@ def odometry_corrections(dataset):
             {name: (s[2] / s[3], s[4] / s[5]) for name, s in sums.items()})
 
 
+def odometry_track(robot):
+    """A robot's odometry times [s] from its first row, increments dt, the true poses at its
+    rows and its dead-reckoned poses from the first true one."""
+    stamps, _ = mrclam.strictly_increasing(robot.odometry_ns)
+    truth = mrclam.interpolate_poses(stamps, robot.ground_truth_ns, robot.ground_truth)
+    times = (stamps - stamps[0]) / 1e9
+    return times, np.diff(times), truth, mrclam.integrate_odometry(times, robot.odometry,
+                                                                   truth[0])
+
+
+def window_errors(truth, odometry, times, n):
+    """True-minus-odometry relative motion over consecutive windows of n increments (along,
+    lateral, heading), their spans [s], and which windows have no odometry gap."""
+    start = np.arange(0, times.size - n, n)
+    span = times[start + n] - times[start]
+    error = (relative_motion(truth[start], truth[start + n])
+             - relative_motion(odometry[start], odometry[start + n]))
+    error[:, 2] = wrap_angle(error[:, 2])
+    return start, error, span, span < n * MAX_INCREMENT_S
+
+
 def motion_windows(dataset, n):
     """Per window of n odometry increments (all robots), columns: true-minus-odometry motion
     (0 along-track [m], 1 lateral [m], 2 heading [rad]) and, over the window, (3) the sum of
     |d| [m], (4) the sum of |dth| [rad], (5) the number of increments."""
     rows = []
     for robot in dataset.robots.values():
-        stamps, _ = mrclam.strictly_increasing(robot.odometry_ns)
-        truth = mrclam.interpolate_poses(stamps, robot.ground_truth_ns, robot.ground_truth)
-        times = (stamps - stamps[0]) / 1e9
-        dt = np.diff(times)
-        odometry = mrclam.integrate_odometry(times, robot.odometry, truth[0])
+        times, dt, truth, odometry = odometry_track(robot)
         distance = np.concatenate([[0.0], np.cumsum(np.abs(robot.odometry[:-1, 0] * dt))])
         turn = np.concatenate([[0.0], np.cumsum(np.abs(robot.odometry[:-1, 1] * dt))])
-        start = np.arange(0, stamps.size - n, n)
-        good = times[start + n] - times[start] < n * MAX_INCREMENT_S
-        error = (relative_motion(truth[start], truth[start + n])
-                 - relative_motion(odometry[start], odometry[start + n]))
-        error[:, 2] = wrap_angle(error[:, 2])
+        start, error, _, good = window_errors(truth, odometry, times, n)
         rows.append(np.column_stack([error, distance[start + n] - distance[start],
                                      turn[start + n] - turn[start],
                                      np.full(start.size, n)])[good])
@@ -267,11 +280,7 @@ def odometry_statistics(dataset):
     increments, windows = [], {n: [] for n in WINDOWS}
     stationary, rows = 0, 0
     for robot in dataset.robots.values():
-        stamps, _ = mrclam.strictly_increasing(robot.odometry_ns)
-        truth = mrclam.interpolate_poses(stamps, robot.ground_truth_ns, robot.ground_truth)
-        times = (stamps - stamps[0]) / 1e9
-        dt = np.diff(times)
-        odometry = mrclam.integrate_odometry(times, robot.odometry, truth[0])
+        times, dt, truth, odometry = odometry_track(robot)
         commanded = np.stack([robot.odometry[:-1, 0] * dt, robot.odometry[:-1, 1] * dt], -1)
         true_controls = mrclam.control_between(truth[:-1], truth[1:])
         residual = true_controls - commanded
@@ -280,12 +289,7 @@ def odometry_statistics(dataset):
         stationary += int(np.count_nonzero(np.all(robot.odometry == 0.0, axis=1)))
         rows += robot.odometry.shape[0]
         for n in WINDOWS:
-            start = np.arange(0, stamps.size - n, n)
-            span = times[start + n] - times[start]
-            good = span < n * MAX_INCREMENT_S
-            error = (relative_motion(truth[start], truth[start + n])
-                     - relative_motion(odometry[start], odometry[start + n]))
-            error[:, 2] = wrap_angle(error[:, 2])
+            _, error, span, good = window_errors(truth, odometry, times, n)
             windows[n].append(np.column_stack([error[good], span[good]]))
     increments = np.concatenate(increments)
     return {'increments': increments,
