@@ -37,7 +37,8 @@ METHODS = {
                             dict(PARTICLE_COVARIANCE, proposal='fastslam2'),
                             'FastSLAM 2.0 with particle covariances, CI, information update'),
     'default': ('covariance_intersection', {},
-                'default: FastSLAM 1.0, error model, CI, joint correction'),
+                'the default: error model, CI, joint correction, the run\'s proposal (the '
+                'simulator: FastSLAM 1.0; MRCLAM\'s config: 2.0)'),
     'default_fastslam2': ('covariance_intersection', dict(proposal='fastslam2'),
                           'FastSLAM 2.0, error model, CI, joint correction'),
     'default_inverse_covariance': ('inverse_covariance', {},
@@ -47,7 +48,7 @@ METHODS = {
                                    'error model, CI, information update into the particles'),
     'default_no_gate': ('covariance_intersection', dict(outlier_gate_probability=0.0),
                         'default without the outlier gate'),
-    'alone': ('none', {}, 'FastSLAM 1.0 with the error model, no fusion'),
+    'alone': ('none', {}, 'the default without fusion'),
     'alone_fastslam2': ('none', dict(proposal='fastslam2'),
                         'FastSLAM 2.0 with the error model, no fusion'),
     'alone_particles': ('none', PARTICLE_COVARIANCE, 'FastSLAM 1.0, particle covariances, '
@@ -78,7 +79,9 @@ def one_run(job):
         parts.update(before=(0, options['split_step']), after=(options['split_step'], None))
     rows = {part: offline.summary_rows(series.poses_between(*steps))
             for part, steps in parts.items()}
-    print(f'# {source} {method} seed {seed}: {time.perf_counter() - started:.0f} s',
+    rmse = offline.SUMMARY_KEYS.index('pose_rmse_m')
+    print(f'# {source} {method} seed {seed}: {time.perf_counter() - started:.0f} s; pose RMSE '
+          + ' '.join(f'{robot} {values[rmse]:.3f}' for robot, values in rows['whole'].items()),
           file=sys.stderr, flush=True)
     return rows
 
