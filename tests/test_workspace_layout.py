@@ -14,13 +14,13 @@ SRC = REPO / 'ros2_ws' / 'src'
 INSTALL = REPO / 'ros2_ws' / 'install'
 # Each package may use only those of a lower layer (README, Layout).
 LAYERS = {
-    'fastslam_msgs': 0,
+    'fastslam_msgs': 0, 'tf2_msgs': 0,
     'fastslam_util': 1,
     'fastslam_robot': 2, 'landmark_broker': 2, 'fastslam_sim': 2, 'fastslam_bag': 2,
     'fastslam_mrclam': 3,
     'fastslam_bringup': 4,
 }
-PYTHON_PACKAGES = sorted(name for name in LAYERS if name != 'fastslam_msgs')
+PYTHON_PACKAGES = sorted(name for name in LAYERS if name not in ('fastslam_msgs', 'tf2_msgs'))
 LIBRARY_PACKAGES = {'fastslam_util'}  # shared plumbing: no executables of its own
 
 

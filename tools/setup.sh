@@ -71,12 +71,34 @@ install_python_packages() {
     echo "$wanted" >"$stamp"
 }
 
+# Interface packages the workspace provides only where ROS does not (ros2_ws/src/<name>, with
+# upstream's definitions): on a full installation its own is used.
+fallback_packages=(tf2_msgs)
+
+# The fallback packages that some prefix outside ros2_ws already has (its ament index).
+installed_elsewhere() {
+    local package prefix
+    for package in "${fallback_packages[@]}"; do
+        for prefix in ${AMENT_PREFIX_PATH//:/ }; do
+            case "$prefix" in "$ws"/install*) continue ;; esac  # (a shell with the overlay)
+            if [ -e "$prefix/share/ament_index/resource_index/packages/$package" ]; then
+                echo "$package"
+                break
+            fi
+        done
+    done
+}
+
 build_workspace() {
     local stamp="$ws/install/.fastslam-src.sha256" files_stamp="$ws/install/.fastslam-files.sha256"
-    local wanted files
-    # Every source file of the workspace, by content, decides whether to rebuild.
-    wanted=$(cd "$ws" && find src -type f ! -path '*/__pycache__/*' ! -name '*.pyc' -print0 | sort -z \
-        | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
+    local wanted files skip
+    # shellcheck disable=SC1091
+    source "$repo/setup_env.bash" --no-overlay
+    skip=$(installed_elsewhere | tr '\n' ' ')
+    # Every source file of the workspace, by content, and which fallbacks are skipped decide
+    # whether to rebuild.
+    wanted=$( (cd "$ws" && find src -type f ! -path '*/__pycache__/*' ! -name '*.pyc' -print0 | sort -z \
+        | xargs -0 sha256sum; echo "skip: $skip") | sha256sum | cut -d' ' -f1)
     if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$wanted" ]; then
         say "ros2_ws is up to date"
         return
@@ -89,12 +111,18 @@ build_workspace() {
         say "source files added, moved or removed: rebuilding ros2_ws from scratch"
         rm -rf "$ws/build" "$ws/install"
     fi
+    local package skip_args=()
+    for package in $skip; do
+        # Installed elsewhere: not built, and an earlier build of it must not shadow that one.
+        say "$package is installed: using it, not ros2_ws/src/$package"
+        rm -rf "${ws:?}/build/$package" "${ws:?}/install/$package"
+        skip_args+=("$package")
+    done
     say "colcon build of ros2_ws"
-    # shellcheck disable=SC1091
-    source "$repo/setup_env.bash" --no-overlay
     local build_log="$ws/log/fastslam-build.log"
     mkdir -p "$ws/log"
     (cd "$ws" && colcon build --event-handlers console_direct- \
+        ${skip_args[@]:+--packages-skip "${skip_args[@]}"} \
         --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF) >"$build_log" 2>&1 \
         || { tail -40 "$build_log" >&2; die "colcon build failed, see $build_log"; }
     echo "$wanted" >"$stamp"
