@@ -1,11 +1,12 @@
-"""Bad input raises its ValueError subclass with a machine-readable reason, changing nothing."""
+"""Bad input raises its ValueError subclass with a machine-readable reason, changing nothing;
+a bad entry of an observation set is left out with its reason, and costs nothing else."""
 import copy
 
 import numpy as np
 import pytest
 
 from fastslam_robot.core.config import EXTERNAL_ESTIMATE_MODES
-from fastslam_robot.core import (FastSlam, FastSlamConfig, InvalidControlError,
+from fastslam_robot.core import (DroppedObservation, FastSlam, FastSlamConfig, InvalidControlError,
                                  InvalidEstimateError, InvalidInputError,
                                  InvalidObservationError, Observations)
 
@@ -51,54 +52,142 @@ def assert_unchanged(slam, before):
                                   before['estimates'].observation_counts)
 
 
-BAD_STEPS = {
-    'control_non_finite': ((np.nan, 0.0), observations(), InvalidControlError),
-    'control_infinite': ((0.1, np.inf), observations(), InvalidControlError),
-    'control_out_of_range': ((0.6, 0.0), observations(), InvalidControlError),
-    'control_rotation_out_of_range': ((0.1, -0.7), observations(), InvalidControlError),
-    'control_shape_invalid': ((0.1, 0.0, 0.0), observations(), InvalidControlError),
-    'observation_non_finite': (GOOD_CONTROL, observations(xy=[[np.nan, 1.0]]),
-                               InvalidObservationError),
-    'observation_out_of_range': (GOOD_CONTROL, observations(ids=[1, 2],
-                                                            xy=[[1.0, 0.0], [4.0, 3.1]]),
-                                 InvalidObservationError),
-    'landmark_id_negative': (GOOD_CONTROL, observations(ids=[1, -4], xy=[[1, 0], [2, 0]]),
-                             InvalidObservationError),
-    'landmark_id_out_of_range': (GOOD_CONTROL, observations(ids=[1, 2**40], xy=[[1, 0]] * 2),
-                                 InvalidObservationError),
-    'covariance_out_of_range': (GOOD_CONTROL, observations(covariances=[[[1e13, 0], [0, 1]]]),
-                                InvalidObservationError),
-    'covariance_not_symmetric': (GOOD_CONTROL, observations(covariances=[NOT_SYMMETRIC]),
-                                 InvalidObservationError),
-    'covariance_not_positive_definite': (
-        GOOD_CONTROL, observations(covariances=[NOT_POSITIVE_DEFINITE]),
-        InvalidObservationError),
-    'covariance_non_finite': (GOOD_CONTROL, observations(covariances=[[[np.nan, 0], [0, 1]]]),
-                              InvalidObservationError),
-    'map_full': (GOOD_CONTROL, observations(ids=[1, 8, 9, 8], xy=[[1, 0]] * 4),
-                 InvalidObservationError),
+BAD_CONTROLS = {
+    'control_non_finite': (np.nan, 0.0),
+    'control_infinite': (0.1, np.inf),
+    'control_out_of_range': (0.6, 0.0),
+    'control_rotation_out_of_range': (0.1, -0.7),
+    'control_shape_invalid': (0.1, 0.0, 0.0),
+}
+GOOD_ENTRIES = dict(ids=[1, 2, 5], xy=[[1.0, 0.5], [2.0, -1.0], [0.5, 0.5]])
+# One bad entry each (landmark id, xy, own covariance or None), inserted among GOOD_ENTRIES.
+BAD_ENTRIES = {
+    'observation_non_finite': (4, (np.nan, 1.0), None),
+    'observation_infinite': (4, (1.0, -np.inf), None),
+    'observation_out_of_range': (2, (4.0, 3.1), None),
+    'observation_huge': (2, (1e300, 1e300), None),
+    'landmark_id_negative': (-4, (2.0, 0.0), None),
+    'landmark_id_out_of_range': (2**40, (2.0, 0.0), None),
+    'covariance_out_of_range': (1, (1.0, 0.5), [[1e13, 0.0], [0.0, 1.0]]),
+    'covariance_not_symmetric': (1, (1.0, 0.5), NOT_SYMMETRIC),
+    'covariance_not_positive_definite': (1, (1.0, 0.5), NOT_POSITIVE_DEFINITE),
+    'covariance_non_finite': (1, (1.0, 0.5), [[np.nan, 0.0], [0.0, 1.0]]),
 }
 
 
-@pytest.mark.parametrize('case', BAD_STEPS)
-def test_bad_step_raises_its_reason_and_changes_nothing(slam, case):
-    control, obs, error_type = BAD_STEPS[case]
-    reason = case.replace('_infinite', '_non_finite').replace('_rotation', '')
+def reason_of(case):
+    return (case.replace('_infinite', '_non_finite').replace('_rotation', '')
+            .replace('observation_huge', 'observation_out_of_range'))
+
+
+def with_entry(entry, at, ids=GOOD_ENTRIES['ids'], xy=GOOD_ENTRIES['xy']):
+    """Observations of ``ids, xy`` (the default covariance) with ``entry`` inserted at ``at``."""
+    landmark_id, z, covariance = entry
+    ids, xy = list(ids), [list(v) for v in xy]
+    ids.insert(at, landmark_id)
+    xy.insert(at, list(z))
+    covariances = np.tile(np.eye(2), (len(ids), 1, 1))
+    has_covariance = np.zeros(len(ids), dtype=bool)
+    if covariance is not None:
+        covariances[at], has_covariance[at] = covariance, True
+    return observations(ids=ids, xy=xy, covariances=covariances, has_covariance=has_covariance)
+
+
+@pytest.mark.parametrize('case', BAD_CONTROLS)
+def test_bad_control_raises_its_reason_and_changes_nothing(slam, case):
     before = snapshot(slam)
-    with pytest.raises(error_type) as error:
-        slam.step(control, obs)
+    with pytest.raises(InvalidControlError) as error:
+        slam.step(BAD_CONTROLS[case], observations())
     assert isinstance(error.value, InvalidInputError) and isinstance(error.value, ValueError)
-    assert error.value.reason == reason
+    assert error.value.reason == reason_of(case)
     assert_unchanged(slam, before)
 
 
-@pytest.mark.parametrize('case', [c for c in BAD_STEPS if not c.startswith('control')])
-def test_bad_update_changes_nothing(slam, case):
-    _, obs, _ = BAD_STEPS[case]
+@pytest.mark.parametrize('at', [0, 2, 3])
+@pytest.mark.parametrize('case', BAD_ENTRIES)
+def test_a_bad_entry_costs_that_entry_only(slam, case, at):
+    """The step with a bad entry is the step without it, bit for bit (random draws too),
+    and reports the entry dropped with its reason."""
+    clean = copy.deepcopy(slam)
+    clean_result = clean.step(GOOD_CONTROL, observations(**GOOD_ENTRIES))
+    result = slam.step(GOOD_CONTROL, with_entry(BAD_ENTRIES[case], at))
+    assert result.dropped == (DroppedObservation(at, BAD_ENTRIES[case][0], reason_of(case)),)
+    assert clean_result.dropped == ()
+    assert_unchanged(slam, snapshot(clean))
+    assert (result.new_landmarks, result.updated_landmarks) == (
+        clean_result.new_landmarks, clean_result.updated_landmarks) == ((5,), (1, 2))
+
+
+@pytest.mark.parametrize('case', BAD_ENTRIES)
+def test_update_drops_a_bad_entry_as_step_does(slam, case):
+    clean = copy.deepcopy(slam)
+    clean.update(observations(**GOOD_ENTRIES))
+    result = slam.update(with_entry(BAD_ENTRIES[case], 1))
+    assert [(d.index, d.reason) for d in result.dropped] == [(1, reason_of(case))]
+    assert_unchanged(slam, snapshot(clean))
+
+
+def test_a_set_of_bad_entries_only_is_a_step_without_observations(slam):
+    """The motion is kept: the particles move, the map stays as it was."""
+    bad = list(BAD_ENTRIES.values())
+    given = observations(ids=[b[0] for b in bad], xy=[b[1] for b in bad],
+                         covariances=[b[2] if b[2] is not None else np.eye(2) for b in bad],
+                         has_covariance=np.array([b[2] is not None for b in bad]))
+    clean = copy.deepcopy(slam)
+    clean.step(GOOD_CONTROL, Observations.empty())
     before = snapshot(slam)
-    with pytest.raises(InvalidObservationError):
-        slam.update(obs)
+    result = slam.step(GOOD_CONTROL, given)
+    assert [d.reason for d in result.dropped] == [reason_of(case) for case in BAD_ENTRIES]
+    assert [d.index for d in result.dropped] == list(range(len(bad)))
+    assert_unchanged(slam, snapshot(clean))
+    assert not np.array_equal(slam.poses, before['poses'])
+
+
+def test_entries_beyond_the_maps_room_are_dropped_the_rest_kept(slam):
+    """Three landmarks of four mapped: of the new ids 8 and 9 (in order of appearance) 8
+    fits, every entry of 9 is dropped; the mapped landmark's entry is used."""
+    clean = copy.deepcopy(slam)
+    clean_result = clean.step(GOOD_CONTROL, observations(ids=[1, 8, 8], xy=[[1, 0]] * 3))
+    result = slam.step(GOOD_CONTROL, observations(ids=[1, 8, 9, 8, 9], xy=[[1, 0]] * 5))
+    assert result.dropped == (DroppedObservation(2, 9, 'map_full'),
+                              DroppedObservation(4, 9, 'map_full'))
+    assert result.new_landmarks == clean_result.new_landmarks == (8,)
+    assert_unchanged(slam, snapshot(clean))
+    assert slam.num_landmarks == 4
+
+
+def test_an_entry_fails_its_first_check_only(slam):
+    result = slam.update(observations(ids=[-1, 2**40, 3], xy=[[np.nan, 0.0], [50.0, 0.0],
+                                                               [np.inf, 1.0]]))
+    assert [d.reason for d in result.dropped] == [
+        'landmark_id_negative', 'landmark_id_out_of_range', 'observation_non_finite']
+
+
+def test_screen_observations_says_what_update_would_use_and_changes_nothing(slam):
+    given = with_entry(BAD_ENTRIES['covariance_not_symmetric'], 1)
+    before = snapshot(slam)
+    kept, dropped = slam.screen_observations(given)
     assert_unchanged(slam, before)
+    assert [(d.index, d.landmark_id, d.reason) for d in dropped] == [
+        (1, 1, 'covariance_not_symmetric')]
+    assert kept.ids.tolist() == GOOD_ENTRIES['ids'] and not kept.has_covariance.any()
+    twin = copy.deepcopy(slam)
+    assert twin.update(kept).dropped == ()
+    slam.update(given)
+    assert_unchanged(slam, snapshot(twin))
+    clean = observations(**GOOD_ENTRIES)
+    assert slam.screen_observations(clean) == (clean, ())
+
+
+def test_a_far_landmark_in_a_large_world_costs_itself_not_the_step():
+    """A 20 m world with the default 10 m range (PythonRobotics' example): the far reading
+    is dropped, the near one and the control are used."""
+    slam = FastSlam(FastSlamConfig(num_particles=10), np.random.default_rng(0))
+    result = slam.step((0.5, 0.1), Observations(ids=[0, 1], xy=[[15.0, 5.0], [3.0, 1.0]]))
+    assert [(d.landmark_id, d.reason) for d in result.dropped] == [
+        (0, 'observation_out_of_range')]
+    assert result.new_landmarks == (1,) and slam.num_landmarks == 1
+    assert slam.pose_estimate()[0][0] > 0.4
 
 
 def test_bad_predict_changes_nothing(slam):
@@ -186,17 +275,6 @@ def test_bad_external_estimate_raises_its_reason_and_changes_nothing(slam, case,
         slam.apply_external_estimate(landmark_id, mean, cov, mode=mode)
     assert error.value.reason == case.replace('_bool', '_not_integer')
     assert_unchanged(slam, before)
-
-
-@pytest.mark.parametrize('case', [c for c in BAD_STEPS if not c.startswith('control')])
-def test_check_observations_raises_as_update_would_and_changes_nothing(slam, case):
-    _, obs, _ = BAD_STEPS[case]
-    before = snapshot(slam)
-    with pytest.raises(InvalidObservationError) as error:
-        slam.check_observations(obs)
-    assert error.value.reason == case
-    assert_unchanged(slam, before)
-    slam.check_observations(observations())
 
 
 @pytest.mark.parametrize('case', [c for c in BAD_ESTIMATES if c != 'map_full'])

@@ -172,3 +172,76 @@ def test_the_twin_consumes_the_same_random_stream():
             fast.step(controls[-1], observations)
             slow.step(controls[-1], observations)
         assert fast_rng.random() == slow_rng.random()
+
+
+# Invalid entries of every kind (landmark id, xy, own covariance or None).
+BAD_ENTRIES = [
+    (3, (np.nan, 0.5), None), (10, (0.5, np.inf), None), (17, (30.0, 1.0), None),
+    (-2, (1.0, 0.0), None), (2**40, (1.0, 0.0), None), (1e300, None, None),
+    (24, (1.0, 0.2), [[0.01, 0.004], [0.0, 0.01]]), (24, (1.0, 0.2), [[0.01, 0.02], [0.02, 0.01]]),
+    (24, (1.0, 0.2), [[np.nan, 0.0], [0.0, 0.01]]), (24, (1.0, 0.2), [[1e13, 0.0], [0.0, 1.0]]),
+    (24, (1.0, 0.2), [[1e-14, 0.0], [0.0, 1e-14]]),
+]
+
+
+def with_bad_entries(observations, t):
+    """``observations`` with one to three of BAD_ENTRIES inserted (step ``t`` picks them)."""
+    ids, xy = observations.ids.tolist(), observations.xy.tolist()
+    covariances = list(observations.covariances)
+    own = observations.has_covariance.tolist()
+    for k in range(1 + t % 3):
+        landmark_id, z, covariance = BAD_ENTRIES[(3 * t + k) % len(BAD_ENTRIES)]
+        if z is None:  # a huge far reading
+            landmark_id, z = 9, (landmark_id, -landmark_id)
+        at = (t + 2 * k) % (len(ids) + 1)
+        ids.insert(at, landmark_id)
+        xy.insert(at, list(z))
+        covariances.insert(at, np.eye(2) * 0.01 if covariance is None else np.array(covariance))
+        own.insert(at, covariance is not None)
+    return Observations(ids=np.array(ids, dtype=np.int64), xy=np.array(xy),
+                        covariances=np.array(covariances), has_covariance=np.array(own))
+
+
+def without(observations, dropped):
+    keep = np.ones(len(observations), dtype=bool)
+    keep[[d.index for d in dropped]] = False
+    return Observations(ids=observations.ids[keep], xy=observations.xy[keep],
+                        covariances=observations.covariances[keep],
+                        has_covariance=observations.has_covariance[keep])
+
+
+@pytest.mark.parametrize('name', ['defaults', 'fastslam2', 'report'])
+def test_both_twins_drop_the_same_bad_entries_and_use_the_rest(name):
+    """Bad entries (and, the map being small, new landmarks it has no room for) are dropped
+    alike by both twins' own screening; the filter with them equals, bit for bit, the filter
+    given only the entries it kept."""
+    config = dataclasses.replace(CONFIGS[name], num_particles=20, motion_noise=FILTER_R,
+                                 max_landmarks=12, max_observation_range_m=5.0)
+    start = (-1.0, 0.0, 0.0)
+    fast = FastSlam(config, np.random.default_rng(11), initial_pose=start)
+    slow = ReferenceFastSlam(config, np.random.default_rng(11), initial_pose=start)
+    clean = FastSlam(config, np.random.default_rng(11), initial_pose=start)
+    reasons = set()
+    for t, (controls, observations) in enumerate(simulated_steps(seed=3, steps=60)):
+        dirty = with_bad_entries(observations, t)
+        for control in controls[:-1]:
+            for slam in (fast, slow, clean):
+                slam.predict(control)
+        fast_result = fast.step(controls[-1], dirty)
+        slow_result = slow.step(controls[-1], dirty)
+        clean_result = clean.step(controls[-1], without(dirty, fast_result.dropped))
+        assert fast_result.dropped == slow_result.dropped and len(fast_result.dropped) > t % 3
+        assert clean_result.dropped == ()
+        assert fast_result.new_landmarks == slow_result.new_landmarks == clean_result.new_landmarks
+        reasons.update(d.reason for d in fast_result.dropped)
+        if t % 10 == 0:
+            assert_same_state(fast, slow)
+    assert_same_state(fast, slow)
+    np.testing.assert_array_equal(fast.poses, clean.poses)
+    np.testing.assert_array_equal(fast.weights, clean.weights)
+    np.testing.assert_array_equal(fast.landmark_means, clean.landmark_means)
+    assert fast.num_landmarks == 12
+    assert reasons == {'observation_non_finite', 'observation_out_of_range',
+                       'landmark_id_negative', 'landmark_id_out_of_range',
+                       'covariance_not_symmetric', 'covariance_not_positive_definite',
+                       'covariance_non_finite', 'covariance_out_of_range', 'map_full'}

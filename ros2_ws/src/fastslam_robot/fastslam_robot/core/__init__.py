@@ -11,11 +11,13 @@ Typical use::
 from .config import FastSlamConfig
 from .errors import (ConfigError, InvalidControlError, InvalidEstimateError, InvalidInputError,
                      InvalidObservationError)
-from .fastslam import FastSlam, LandmarkEstimates, Observations, StepResult, UpdateResult
+from .fastslam import (DroppedObservation, FastSlam, LandmarkEstimates, Observations,
+                       StepResult, UpdateResult)
 from .resampling import effective_sample_size, multinomial_resample, systematic_resample
 
 __all__ = [
     'ConfigError',
+    'DroppedObservation',
     'effective_sample_size',
     'FastSlam',
     'FastSlamConfig',

@@ -156,6 +156,28 @@ class Observations:
 
 
 @dataclasses.dataclass(frozen=True)
+class DroppedObservation:
+    """One entry of an observation set left out because it is invalid (the rest is used).
+
+    Attributes
+    ----------
+    index : int
+        Its position in the :class:`Observations` given.
+    landmark_id : int
+    reason : str
+        The first check it fails (:mod:`fastslam_robot.core.errors`), in this order:
+        ``landmark_id_negative``, ``landmark_id_out_of_range``, ``observation_non_finite``,
+        ``observation_out_of_range``, a ``covariance_*`` reason of its own covariance, and
+        ``map_full`` (a new landmark beyond ``max_landmarks``: every entry of the new ids that
+        do not fit, taking new ids in order of first appearance).
+    """
+
+    index: int
+    landmark_id: int
+    reason: str
+
+
+@dataclasses.dataclass(frozen=True)
 class UpdateResult:
     """Outcome of :meth:`FastSlam.update`.
 
@@ -172,6 +194,8 @@ class UpdateResult:
         entry per observation left out.
     ungated_landmarks : tuple of int
         Ids of observations beyond the gate taken anyway (``outlier_gate_recovery``).
+    dropped : tuple of DroppedObservation
+        Invalid entries left out, in the order given; the valid ones were used.
     """
 
     degenerate_weights_recovered: bool
@@ -179,6 +203,7 @@ class UpdateResult:
     updated_landmarks: tuple
     gated_landmarks: tuple = ()
     ungated_landmarks: tuple = ()
+    dropped: tuple = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -199,6 +224,8 @@ class StepResult:
         See :class:`UpdateResult`.
     gated_landmarks, ungated_landmarks : tuple of int
         See :class:`UpdateResult`.
+    dropped : tuple of DroppedObservation
+        See :class:`UpdateResult` (over the updates this result closes).
     """
 
     effective_sample_size: float
@@ -208,6 +235,7 @@ class StepResult:
     updated_landmarks: tuple
     gated_landmarks: tuple = ()
     ungated_landmarks: tuple = ()
+    dropped: tuple = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -376,8 +404,9 @@ class FastSlam:
     def step(self, control, observations: Observations) -> StepResult:
         """One filter step: predict, update, resample per the configured policy.
 
-        Equivalent to ``predict``, ``update`` and ``resample_if_needed``, except that
-        both inputs are validated before anything changes.
+        ``predict``, ``update`` and ``resample_if_needed``: invalid observation entries are
+        left out (``dropped``) and the valid ones used, with the motion; an invalid control
+        stops the step before anything changes.
 
         Parameters
         ----------
@@ -392,13 +421,12 @@ class FastSlam:
 
         Raises
         ------
-        InvalidControlError, InvalidObservationError
+        InvalidControlError
             With the state unchanged.
         """
         distance, rotation = self._checked_control(control)
-        prepared = self._checked_observations(observations)
         self._predict(distance, rotation)
-        self._update(*prepared)
+        self._update(*self._screened_observations(observations))
         return self.resample_if_needed()
 
     def predict(self, control):
@@ -428,6 +456,11 @@ class FastSlam:
         covariances is left out (``gated_landmarks``), unless ``outlier_gate_recovery``
         observations in a row were.
 
+        An invalid entry (a negative or too large id, a non-finite or too far position, an
+        invalid covariance of its own, a new landmark the map has no room for) is left out
+        and reported in ``dropped`` (:class:`DroppedObservation`); the others are used as if
+        it had not been there (the same random draws, the same result bit for bit).
+
         Parameters
         ----------
         observations : Observations
@@ -435,28 +468,32 @@ class FastSlam:
         Returns
         -------
         UpdateResult
-
-        Raises
-        ------
-        InvalidObservationError
-            With the state unchanged (reasons in :mod:`fastslam_robot.core.errors`).
         """
-        return self._update(*self._checked_observations(observations))
+        return self._update(*self._screened_observations(observations))
 
-    def check_observations(self, observations: Observations):
-        """Raise as :meth:`update` would, without updating (e.g. to drop bad input early).
+    def screen_observations(self, observations: Observations):
+        """The entries :meth:`update` would use now and those it would leave out.
+
+        Changes nothing. A later update can only leave out more (the map only fills up).
 
         Parameters
         ----------
         observations : Observations
 
-        Raises
-        ------
-        InvalidObservationError
-            The reason :meth:`update` would raise now; a later update can only find
-            more (the map only fills up).
+        Returns
+        -------
+        kept : Observations
+            The valid entries, in order (``observations`` itself when all are).
+        dropped : tuple of DroppedObservation
         """
-        self._checked_observations(observations)
+        *_, dropped, keep = self._screened_observations(observations, with_mask=True)
+        if keep is None:
+            return observations, dropped
+        has_covariance = observations.has_covariance
+        return Observations(
+            ids=observations.ids[keep], xy=observations.xy[keep],
+            covariances=None if has_covariance is None else observations.covariances[keep],
+            has_covariance=None if has_covariance is None else has_covariance[keep]), dropped
 
     def resample_if_needed(self):
         """Finish a step: resample if the policy says so (every step, or ESS < threshold).
@@ -478,7 +515,8 @@ class FastSlam:
                             new_landmarks=tuple(self._step_new_landmarks),
                             updated_landmarks=tuple(self._step_updated_landmarks),
                             gated_landmarks=tuple(self._step_gated_landmarks),
-                            ungated_landmarks=tuple(self._step_ungated_landmarks))
+                            ungated_landmarks=tuple(self._step_ungated_landmarks),
+                            dropped=tuple(self._step_dropped))
         self._start_step_summary()
         return result
 
@@ -763,6 +801,7 @@ class FastSlam:
         self._step_updated_landmarks = {}
         self._step_gated_landmarks = []
         self._step_ungated_landmarks = []
+        self._step_dropped = []
 
     def _set_uniform_weights(self):
         n = self._weight_values.shape[0]
@@ -784,54 +823,81 @@ class FastSlam:
                 f'{self._config.max_step_rotation_rad} rad, got ({distance}, {rotation})')
         return distance, rotation
 
-    def _checked_observations(self, observations):
-        """Validate an observation set; return ``(ids, xy, noise, isotropic)``.
+    def _screened_observations(self, observations, with_mask=False):
+        """Screen an observation set entry by entry: ``(ids, xy, noise, isotropic, dropped)``
+        of its valid entries (and, ``with_mask``, the mask of the kept entries, None when
+        all are).
 
         ``noise`` (K, 3) holds ``(xx, xy, yy)`` of each observation's ``Q`` (robot frame);
-        ``isotropic``: every ``Q`` is a multiple of the identity.
+        ``isotropic``: every ``Q`` is a multiple of the identity; ``dropped`` the
+        :class:`DroppedObservation` of the others.
         """
         ids, xy = observations.ids, observations.xy
         count = ids.shape[0]
         config = self._config
+        own = observations.has_covariance
+        if own is not None and not own.any():
+            own = None
+        reasons = {}  # index -> reason, of the entries left out
         if count:
-            if ids.min() < 0:
-                raise InvalidObservationError('landmark_id_negative', f'ids {ids[ids < 0]}')
-            if ids.max() > config.max_landmark_id:
-                raise InvalidObservationError(
-                    'landmark_id_out_of_range',
-                    f'ids {ids[ids > config.max_landmark_id]} above max_landmark_id='
-                    f'{config.max_landmark_id}')
             limit = config.max_observation_range_m
             # Within the bound per component, the squares cannot overflow (NaN fails too).
-            if not (np.abs(xy).max() <= limit and (xy * xy).sum(axis=1).max() <= limit * limit):
-                if not np.isfinite(xy).all():
-                    raise InvalidObservationError('observation_non_finite', 'xy has NaN or inf')
-                with np.errstate(over='ignore'):  # an overflow gives inf: too far
-                    too_far = np.hypot(xy[:, 0], xy[:, 1]) > limit
-                raise InvalidObservationError('observation_out_of_range',
-                                              f'ids {ids[too_far]} beyond {limit} m')
-        if observations.has_covariance is not None and observations.has_covariance.any():
-            own = observations.has_covariance
-            given = observations.covariances[own]
-            problem = covariance_problem(given)
-            if problem is not None:
-                raise InvalidObservationError(problem, f'ids {ids[own]}')
-            noise = np.empty((count, 3))  # (xx, xy, yy) of Q per observation, robot frame
+            if not (ids.min() >= 0 and ids.max() <= config.max_landmark_id
+                    and np.abs(xy).max() <= limit
+                    and (xy * xy).sum(axis=1).max() <= limit * limit):
+                with np.errstate(over='ignore', invalid='ignore'):  # an overflow: inf, too far
+                    too_far = ~(np.hypot(xy[:, 0], xy[:, 1]) <= limit)
+                finite = np.isfinite(xy).all(axis=1)
+                bad = (ids < 0) | (ids > config.max_landmark_id) | too_far
+                for index in np.flatnonzero(bad).tolist():
+                    landmark_id = ids[index]
+                    reasons[index] = (
+                        'landmark_id_negative' if landmark_id < 0
+                        else 'landmark_id_out_of_range' if landmark_id > config.max_landmark_id
+                        else 'observation_non_finite' if not finite[index]
+                        else 'observation_out_of_range')
+            if own is not None and covariance_problem(observations.covariances[own]) is not None:
+                for index in np.flatnonzero(own).tolist():  # one is invalid: which
+                    if index not in reasons:
+                        problem = covariance_problem(observations.covariances[index])
+                        if problem is not None:
+                            reasons[index] = problem
+            if self.num_landmarks + count - len(reasons) > config.max_landmarks:
+                room = config.max_landmarks - self.num_landmarks
+                rank = {}  # new ids among the valid entries, in order of first appearance
+                for index, landmark_id in enumerate(ids.tolist()):
+                    if index not in reasons and landmark_id not in self._slot_of:
+                        rank.setdefault(landmark_id, len(rank))
+                for index, landmark_id in enumerate(ids.tolist()):
+                    if index not in reasons and rank.get(landmark_id, -1) >= room:
+                        reasons[index] = 'map_full'
+        keep = None
+        covariances = observations.covariances
+        if reasons:
+            keep = np.ones(count, dtype=bool)
+            keep[list(reasons)] = False
+            ids, xy = ids[keep], xy[keep]
+            if own is not None:
+                own, covariances = own[keep], covariances[keep]
+                if not own.any():
+                    own = None
+        kept = ids.shape[0]
+        if own is not None:
+            given = covariances[own]
+            noise = np.empty((kept, 3))  # (xx, xy, yy) of Q per observation, robot frame
             noise[:] = self._default_noise
             noise[own, 0] = given[:, 0, 0]
             noise[own, 1] = 0.5 * (given[:, 0, 1] + given[:, 1, 0])
             noise[own, 2] = given[:, 1, 1]
             isotropic = not noise[:, 1].any() and (noise[:, 0] == noise[:, 2]).all()
         else:
-            noise = np.broadcast_to(self._default_noise, (count, 3))
+            noise = np.broadcast_to(self._default_noise, (kept, 3))
             isotropic = self._default_isotropic
-        if self.num_landmarks + count > config.max_landmarks:
-            new_ids = set(ids.tolist()) - self._slot_of.keys()
-            if self.num_landmarks + len(new_ids) > config.max_landmarks:
-                raise InvalidObservationError(
-                    'map_full', f'{len(new_ids)} new landmarks, {self.num_landmarks} of '
-                    f'max_landmarks={config.max_landmarks} in use')
-        return ids, xy, noise, isotropic
+        dropped = tuple(DroppedObservation(index, int(observations.ids[index]), reason)
+                        for index, reason in sorted(reasons.items()))
+        if with_mask:
+            return ids, xy, noise, isotropic, dropped, keep
+        return ids, xy, noise, isotropic, dropped
 
     def _checked_estimate(self, landmark_id, mean, cov):
         if isinstance(landmark_id, (bool, np.bool_)) or not isinstance(
@@ -1026,8 +1092,9 @@ class FastSlam:
                 self._gated_in_row += 1
         return kept
 
-    def _update(self, ids, xy, noise, isotropic):
-        """Update with validated observations: ids (K,), xy (K, 2), noise (K, 3)."""
+    def _update(self, ids, xy, noise, isotropic, dropped=()):
+        """Update with validated observations: ids (K,), xy (K, 2), noise (K, 3); ``dropped``
+        the entries screened out."""
         slot_of = self._slot_of
         known = [slot_of.get(i) for i in ids.tolist()]  # slot, or None for a new landmark
         mapped = np.array([slot is not None for slot in known], dtype=bool)
@@ -1086,9 +1153,10 @@ class FastSlam:
         self._step_updated_landmarks.update(dict.fromkeys(updated_landmarks))
         self._step_gated_landmarks.extend(gated)
         self._step_ungated_landmarks.extend(ungated)
+        self._step_dropped.extend(dropped)
         return UpdateResult(degenerate_weights_recovered=recovered, new_landmarks=new_landmarks,
                             updated_landmarks=updated_landmarks, gated_landmarks=gated,
-                            ungated_landmarks=ungated)
+                            ungated_landmarks=ungated, dropped=dropped)
 
     def _draw_from_proposal(self, slots, xy, noise, isotropic):
         """fastslam2: condition the pending pose Gaussians on the observations of mapped

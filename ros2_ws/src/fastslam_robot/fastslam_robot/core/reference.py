@@ -8,17 +8,21 @@ algebra in the robot frame, and the error model as dense matrices updated one co
 one observation at a time. It shares no numerics with the filter (its own angle wrapping,
 Cholesky factor and novel information), so a bug in one is not repeated in the other. It
 makes exactly the same Generator calls as the vectorised filter, so both consume the same
-random stream; tests check they agree. It assumes valid input (no validation) and exists for
-tests and benchmarks only.
+random stream; tests check they agree. It screens observation entries as the filter does,
+by its own loop over the rules restated (an invalid entry is left out and reported), assumes
+every other input valid, and exists for tests and benchmarks only.
 """
 import copy
 import math
 
 import numpy as np
 
-from .fastslam import LandmarkEstimates, StepResult
+from .fastslam import DroppedObservation, LandmarkEstimates, StepResult
 
 CHOLESKY_TOLERANCE = 1e-10  # the filter's pivot rule (models.CHOLESKY_RTOL), restated
+# The covariance rule of fastslam_util.rules, restated.
+SYMMETRY_TOLERANCE = 1e-9
+LARGEST_VARIANCE, SMALLEST_VARIANCE, LARGEST_CONDITION = 1e12, 1e-12, 1e12
 
 
 def _wrap(angle):
@@ -27,6 +31,35 @@ def _wrap(angle):
     if wrapped < 0.0:
         wrapped += 2.0 * math.pi
     return wrapped - math.pi
+
+
+def _covariance_problem(q):
+    """Why a 2x2 covariance is invalid, or None (the rule, checked with eigvalsh)."""
+    if not np.isfinite(q).all():
+        return 'covariance_non_finite'
+    if abs(q[0, 1] - q[1, 0]) > SYMMETRY_TOLERANCE * (abs(q[0, 0]) + abs(q[1, 1])):
+        return 'covariance_not_symmetric'
+    smallest, largest = np.linalg.eigvalsh(0.5 * (q + q.T))
+    if largest > LARGEST_VARIANCE:
+        return 'covariance_out_of_range'
+    if not (smallest > 0.0 and largest <= LARGEST_CONDITION * smallest):
+        return 'covariance_not_positive_definite'
+    if smallest < SMALLEST_VARIANCE:
+        return 'covariance_out_of_range'
+    return None
+
+
+def _entry_problem(config, landmark_id, z, own_covariance):
+    """Why one observation cannot be used (but for the map's room), or None."""
+    if landmark_id < 0:
+        return 'landmark_id_negative'
+    if landmark_id > config.max_landmark_id:
+        return 'landmark_id_out_of_range'
+    if not (math.isfinite(z[0]) and math.isfinite(z[1])):
+        return 'observation_non_finite'
+    if math.hypot(z[0], z[1]) > config.max_observation_range_m:
+        return 'observation_out_of_range'
+    return None if own_covariance is None else _covariance_problem(own_covariance)
 
 
 def _rotation(heading):
@@ -225,14 +258,14 @@ class ReferenceFastSlam:
 
     def step(self, control, observations):
         self.predict(control)
-        recovered, new, updated, gated, ungated = self.update(observations)
+        recovered, new, updated, gated, ungated, dropped = self.update(observations)
         weights = self.weights
         ess = 1.0 / sum(w * w for w in weights)
         resampled = (self.config.resampling == 'every_step'
                      or ess < self.config.ess_threshold * len(self.particles))
         if resampled:
             self.resample()
-        return StepResult(ess, resampled, recovered, new, updated, gated, ungated)
+        return StepResult(ess, resampled, recovered, new, updated, gated, ungated, dropped)
 
     def motion_noise(self, d, dth):
         """R(u) = R + diag(per_m) |d| + diag(per_rad) |dth|."""
@@ -319,11 +352,33 @@ class ReferenceFastSlam:
         bound = -2.0 * math.log(1.0 - self.config.outlier_gate_probability)
         return innovation @ np.linalg.inv(s) @ innovation <= bound
 
+    def screen(self, observations, known):
+        """Indices of the usable entries, and the DroppedObservation of the others."""
+        kept, dropped, new_ids = [], [], []
+        room = self.config.max_landmarks - len(known)
+        for index, (landmark_id, z) in enumerate(zip(observations.ids.tolist(),
+                                                    observations.xy)):
+            own = (observations.covariances[index] if observations.has_covariance is not None
+                   and observations.has_covariance[index] else None)
+            problem = _entry_problem(self.config, landmark_id, z, own)
+            if problem is None and landmark_id not in known:
+                if landmark_id not in new_ids:
+                    new_ids.append(landmark_id)
+                if new_ids.index(landmark_id) >= room:
+                    problem = 'map_full'
+            if problem is None:
+                kept.append(index)
+            else:
+                dropped.append(DroppedObservation(index, landmark_id, problem))
+        return kept, tuple(dropped)
+
     def update(self, observations):
-        q_per_observation = self._noise(observations)
-        ids = [int(i) for i in observations.ids]
-        xy = [np.asarray(z, dtype=float) for z in observations.xy]
         known = set().union(*(p.landmarks.keys() for p in self.particles))
+        kept, dropped = self.screen(observations, known)
+        noise = self._noise(observations)
+        q_per_observation = [noise[i] for i in kept]
+        ids = [int(observations.ids[i]) for i in kept]
+        xy = [np.asarray(observations.xy[i], dtype=float) for i in kept]
         gated, ungated = [], []
         if self.config.outlier_gate_probability > 0.0:
             kept = []
@@ -413,7 +468,7 @@ class ReferenceFastSlam:
         recovered = self._normalise()
         if self.error is not None:
             self._follow_in_error_model(prior, ids, q_per_observation, known)
-        return recovered, new, updated, tuple(gated), tuple(ungated)
+        return recovered, new, updated, tuple(gated), tuple(ungated), dropped
 
     def _follow_in_error_model(self, prior, ids, q_per_observation, known):
         posterior, spread = _moments([p.pose for p in self.particles], self.weights)
