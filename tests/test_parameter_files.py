@@ -20,4 +20,4 @@ def test_parameter_file_matches_declared_defaults(yaml_path, package):
     assert documented == defaults
     for name, default, descriptor in declared:
         assert descriptor.description, name
-        assert type(documented[name]) is type(default), name
+        assert type(documented[name]) is (list if isinstance(default, list) else type(default)), name

@@ -1,26 +1,29 @@
 """Bag player node: feeds a recorded run's inputs to fresh robots, step by step.
 
-    ros2 run fastslam_bag bag_player --ros-args -p bag:=bags/demo -p robots:=robot1,robot2
+    ros2 run fastslam_bag bag_player --ros-args -p bag:=bags/demo -p "robots:=[robot1, robot2]"
 
 Publishes, from the bag, what the simulator (or a data importer) published: each robot's
 odom, landmark_observations and ground_truth, the true map and /clock. The messages are
 republished byte for byte, grouped into steps: step k is everything stamped up to the
-observations of step k. Synchronous mode publishes step k + 1 once every robot reported
+observations of step k. Each odometry message's transform (its frame -> its child frame)
+goes on /tf, one TFMessage a step, as a robot's driver would publish it. Synchronous mode publishes step k + 1 once every robot reported
 step k, like the simulator, so a replay with the same parameters reproduces a run exactly.
 """
 import sys
 
 from rosgraph_msgs.msg import Clock
 
-from fastslam_util.conversions import seconds_to_stamp, stamp_to_seconds
+from builtin_interfaces.msg import Time
+from fastslam_util.conversions import seconds_to_stamp, stamp_to_seconds, yaw_of
 from fastslam_util.input_feeder import InputFeeder, run_feeder
-from fastslam_util.parameters import descriptor
+from fastslam_util.parameters import StringList, descriptor
+from fastslam_util.tf import transform_message
 
 from .bag_io import BagError, read_raw_messages
 
 PLAYER_PARAMETERS = [
     ('bag', '', descriptor('Bag folder (rosbag2, MCAP) to replay')),
-    ('robots', '', descriptor('Comma-separated robots to replay; empty: all in the bag')),
+    ('robots', StringList(), descriptor('Robots to replay; empty: all in the bag')),
 ]
 INPUTS = ('odom', 'landmark_observations', 'ground_truth')  # per robot, in publishing order
 OBSERVATIONS_TYPE = 'fastslam_msgs/msg/LandmarkObservationArray'
@@ -38,6 +41,9 @@ class ReplaySteps:
         Step k holds every robot input stamped up to its observations of step k, in
         stamp order (odometry before truth before observations at equal stamps); the last
         step also holds the inputs stamped after it (the tail of a dataset's odometry).
+    odometry_transforms : list of list of tuple
+        Per step, ``(frame, child frame, (sec, nanosec), (x, y, yaw))`` of its odometry
+        messages, in order.
     step_period_s : float
         Median time between steps (for free-running replay at the data's own rate).
     """
@@ -59,6 +65,11 @@ class ReplaySteps:
             if robots and robot not in robots:
                 continue
             step = message.step if msgtype == OBSERVATIONS_TYPE else None
+            if kind == 'odom':
+                pose = message.pose.pose
+                raw = (raw, (message.header.frame_id, message.child_frame_id,
+                             (message.header.stamp.sec, message.header.stamp.nanosec),
+                             (pose.position.x, pose.position.y, yaw_of(pose.orientation))))
             inputs.append((stamp_to_seconds(message.header.stamp), INPUTS.index(kind), robot, kind, raw, step))
         self.robots = list(robots) if robots else sorted(found)
         missing = sorted(set(self.robots) - found)
@@ -83,6 +94,11 @@ class ReplaySteps:
         if self.steps:
             self.steps[-1][2].extend((robot, kind, raw) for _, _, robot, kind, raw, _
                                      in inputs[position:])
+        self.odometry_transforms = []
+        for index, (step, end, group) in enumerate(self.steps):
+            self.odometry_transforms.append([raw[1] for _, kind, raw in group if kind == 'odom'])
+            self.steps[index] = (step, end, [(robot, kind, raw[0] if kind == 'odom' else raw)
+                                             for robot, kind, raw in group])
         stamps = sorted(step_stamps.values())
         gaps = sorted(b - a for a, b in zip(stamps, stamps[1:])) or [1.0]
         self.step_period_s = gaps[len(gaps) // 2] or 1.0
@@ -96,7 +112,7 @@ class BagPlayerNode(InputFeeder):
         bag = self.value('bag')
         if not bag:
             raise ValueError('parameter bag is required')
-        selection = [r.strip() for r in self.value('robots').split(',') if r.strip()]
+        selection = [r.strip() for r in self.value('robots') if r.strip()]
         self.replay = ReplaySteps(bag, selection)
         self.setup_feeder(self.replay.robots, self.replay.step_period_s, len(self.replay.steps))
         self.get_logger().info(f'replaying {bag}: {len(self.replay.robots)} robot(s), '
@@ -109,6 +125,10 @@ class BagPlayerNode(InputFeeder):
     def publish_next_step(self):
         step, stamp, group = self.replay.steps[self.steps_published]
         self.clock_pub.publish(Clock(clock=seconds_to_stamp(stamp)))
+        self.publish_odometry_tf([
+            transform_message(frame, child, Time(sec=sec, nanosec=nanosec), pose)
+            for frame, child, (sec, nanosec), pose
+            in self.replay.odometry_transforms[self.steps_published]])
         for robot, kind, raw in group:
             self.pubs[robot][INPUTS.index(kind)].publish(raw)
         return step

@@ -11,7 +11,6 @@ with, in ``recorder.yaml`` (string arrays are awkward on the command line)::
                  '/robot1/odom=nav_msgs/msg/Odometry',
                  '/landmarks/ground_truth=fastslam_msgs/msg/LandmarkEstimateArray']
         latched_topics: ['/landmarks/ground_truth']   # subscribed transient local
-        ready_topic: /recorder/ready       # default
         chunk_size_bytes: 1048576          # default
 
 Each topic is subscribed with its CDR bytes (no deserialisation), reliable, keep all (a
@@ -21,8 +20,8 @@ written as it arrives, with the node clock as log time (simulated time under
 ``use_sim_time``; what arrives before the first ``/clock`` is logged at its first value). The bag (:mod:`fastslam_bag.bag_io`) marks latched topics as offered
 transient local, so ``ros2 bag play`` republishes them latched.
 
-Once every topic has a matched publisher, the node publishes True once on ``ready_topic``
-(std_msgs/msg/Bool, reliable, transient local): a simulator waits for it before its first
+Once every topic has a matched publisher, the node publishes True once on
+``/recorder/ready`` (std_msgs/msg/Bool, reliable, transient local; remap it with ``-r``): a simulator waits for it before its first
 step, so nothing is lost.
 
 SIGINT or SIGTERM: the node stops, takes the messages DDS already received (up to
@@ -52,6 +51,7 @@ from .bag_io import (DEFAULT_CHUNK_SIZE_BYTES, LATCHED_QOS, VOLATILE_QOS, BagErr
                      BagWriter, typestore_with_workspace_types)
 
 NODE_NAME = 'bag_recorder'
+READY_TOPIC = '/recorder/ready'  # std_msgs/Bool, latched: every topic has a publisher
 READY_CHECK_PERIOD_S = 0.1
 WAITING_LOG_PERIOD_S = 5.0
 # At shutdown, spin until no message came for DRAIN_IDLE_S, for DRAIN_MAX_S at most.
@@ -254,7 +254,7 @@ class BagRecorder(Node):
 
         return RecorderConfig.from_entries(
             value('output', ''), value('topics', []), value('latched_topics', []),
-            value('ready_topic', ''), value('chunk_size_bytes', 0))
+            READY_TOPIC, value('chunk_size_bytes', 0))
 
     def _declare_parameters(self) -> None:
         declare = self.declare_parameter
@@ -265,9 +265,6 @@ class BagRecorder(Node):
                            "'/robot1/odom=nav_msgs/msg/Odometry'"))
         declare('latched_topics', Parameter.Type.STRING_ARRAY,
                 descriptor('Topics (among topics) to subscribe to transient local'))
-        declare('ready_topic', '/recorder/ready',
-                descriptor('std_msgs/Bool topic, latched, announcing that every topic has a '
-                           'publisher'))
         declare('chunk_size_bytes', DEFAULT_CHUNK_SIZE_BYTES,
                 descriptor('Message bytes per bag chunk; a killed recorder loses the chunk '
                            'in progress', integer_range=(1024, 256 * 2**20)))

@@ -46,7 +46,6 @@ from .stepping import robot_stepping_parameters
 
 FUSION_CHOICES = ('none', 'mean', 'inverse_covariance', 'covariance_intersection')
 FUSION_MODES = ('joint_correction', 'information_update', 'replace')
-READY_TOPIC = '/recorder/ready'
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
 FUSED_TOPIC = '/fleet/fused_landmarks'
 NETNS_DIR = Path('/run/netns')  # where `ip netns add NAME` puts a named network namespace
@@ -65,6 +64,8 @@ ROBOT_TOPICS = [
 ]
 WORLD_TOPICS = [
     ('/clock', 'rosgraph_msgs/msg/Clock', False),
+    ('/tf', 'tf2_msgs/msg/TFMessage', False),
+    ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', False),
     ('/landmarks/ground_truth', 'fastslam_msgs/msg/LandmarkEstimateArray', True),
 ]
 BROKER_TOPICS = [
@@ -278,7 +279,7 @@ class RunPlan:
         return {'use_sim_time': True, 'strategy': self.fusion,
                 'synchronous': self.options.mode == 'synchronous',
                 'sync_wait_timeout_s': self.options.sync_timeout_s / 3,
-                'allowed_robots': ','.join(self.robots), 'required_output_subscribers': 1}
+                'allowed_robots': list(self.robots), 'required_output_subscribers': 1}
 
 
 def parameter_arguments(parameters):
@@ -309,7 +310,7 @@ def execute(plan, out):
     launcher = Launcher(work / 'logs', prefixes=plan.node_prefixes)
     topics = run_topics(plan.robots, plan.fusion)
     recorder_parameters = {
-        'use_sim_time': True, 'output': str(out.resolve()), 'ready_topic': READY_TOPIC,
+        'use_sim_time': True, 'output': str(out.resolve()),
         'topics': [f'{name}={kind}' for name, kind, _ in topics],
         'latched_topics': [name for name, _, latched in topics if latched]}
     started = time.monotonic()
@@ -336,7 +337,7 @@ def execute(plan, out):
                                '-r', f'__ns:=/{robot}'], robot_parameters[robot], f'{robot}.yaml')
         feeder_parameters = {
             'use_sim_time': False, 'mode': options.mode, 'rate_hz': options.rate_hz,
-            'required_subscribers': 2, 'required_observers': 1, 'ready_topic': READY_TOPIC,
+            'required_subscribers': 2, 'required_observers': 1, 'wait_for_recorder': True,
             'sync_timeout_s': options.sync_timeout_s,
             'startup_timeout_s': options.startup_timeout_s,
             'timing_file': str(work / 'timing.json')}
@@ -345,7 +346,7 @@ def execute(plan, out):
             feeder = ('fastslam_sim', 'world_simulator')
         else:
             feeder_parameters.update(bag=str(Path(options.replay).resolve()),
-                                     robots=','.join(plan.robots))
+                                     robots=list(plan.robots))
             feeder = ('fastslam_bag', 'bag_player')
         process = launcher.start('feeder', [executable(*feeder), '--ros-args', '--params-file',
                                             write_parameters(work / 'feeder.yaml',

@@ -40,7 +40,7 @@ def nodes_for(context):
             package='landmark_broker', executable='landmark_broker', output='screen',
             parameters=[share('landmark_broker', 'config', 'landmark_broker.yaml'), {
                 'strategy': LaunchConfiguration('strategy').perform(context),
-                'synchronous': synchronous, 'allowed_robots': ','.join(robots),
+                'synchronous': synchronous, 'allowed_robots': list(robots),
                 'use_sim_time': True}]))
     for index, robot in enumerate(robots):
         nodes.append(Node(

@@ -62,12 +62,12 @@
                                          # pose and map along the error model's correlations)
     wait_for_fusion: false               # synchronous runs: finish a step only after the broker answered
     fusion_wait_timeout_s: 2.0           # wall time to wait for the broker before going on alone
-    estimates_topic: "/fleet/landmark_estimates"
-    fused_topic: "/fleet/fused_landmarks"
 
     # --- frames and timing ---
     map_frame: "map"                     # world frame of poses and landmarks
-    base_frame: ""                       # frame observations must be in; empty: <robot_id>/base_link
+    odom_frame: ""                       # frame of the odometry poses; empty: <robot_id>/odom
+    base_frame: ""                       # frame of observations and odometry's child; empty: <robot_id>/base_link
+    publish_tf: true                     # map -> odom_frame on /tf at every pose (REP 105)
     max_prediction_interval_s: 0.5       # predict on odometry alone once it is this far ahead of the
                                          # last observation; 0: only at observations
     required_output_subscribers: 0       # hold the first step until every output has this many

@@ -2,13 +2,16 @@
 
     ros2 run fastslam_robot fastslam_node --ros-args -r __ns:=/robot1 -p num_particles:=100
 
-Topics (relative, so the namespace places the robot; QoS in docs/nodes.md):
+Topics (relative ones in the robot's namespace; any can be remapped with -r; QoS in
+docs/nodes.md):
   in   odom (nav_msgs/Odometry), landmark_observations (fastslam_msgs/LandmarkObservationArray),
-       <fused_topic> (fastslam_msgs/LandmarkEstimateArray, from the landmark broker)
+       /fleet/fused_landmarks (fastslam_msgs/LandmarkEstimateArray, from the landmark broker)
   out  pose (geometry_msgs/PoseWithCovarianceStamped), path (nav_msgs/Path),
        particles (geometry_msgs/PoseArray), landmarks (fastslam_msgs/LandmarkEstimateArray),
        landmark_markers (visualization_msgs/MarkerArray), status (fastslam_msgs/RobotStatus),
-       <estimates_topic> (fastslam_msgs/LandmarkEstimateArray, to the landmark broker)
+       /fleet/landmark_estimates (fastslam_msgs/LandmarkEstimateArray, to the landmark broker),
+       /tf (tf2_msgs/TFMessage: map -> <robot>/odom), /diagnostics
+       (diagnostic_msgs/DiagnosticArray, once a second)
 """
 import bisect
 import collections
@@ -17,15 +20,18 @@ import time
 
 import numpy as np
 from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, RobotStatus
+from fastslam_util.diagnostics import DiagnosticsPublisher, Health, counts_text
 from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
 from fastslam_util.parameters import declare_parameters, descriptor
 from fastslam_util.qos import reliable_keep_last
+from fastslam_util.tf import TF_TOPIC, odometry_correction, tf_message, tf_qos, transform_message
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from std_msgs.msg import Header
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from . import conversions
@@ -33,17 +39,25 @@ from .core import ConfigError, FastSlam, FastSlamConfig, InvalidInputError
 from .core.odometry import OdometryTrack
 
 # History depths (why they matter: fastslam_util.qos). Per-step streams: inputs, status,
-# estimates, pose, particles.
+# estimates, pose, particles, /tf.
 STREAM_QOS = reliable_keep_last(1000)
+TF_QOS = tf_qos(1000)
 # Inputs as read: a reader's KEEP_LAST history drops its oldest sample when the node falls
 # behind by more, so it is deep (a flood of bad input must not push valid input out).
 INPUT_QOS = reliable_keep_last(10000)
-# Latest state for late joiners (viewers, a restarted robot), sent every step: the map,
-# and the broker's fused map (a restarted robot gets it at once).
-LATCHED_STREAM_QOS = reliable_keep_last(1000, DurabilityPolicy.TRANSIENT_LOCAL)
-# The same, sent every visualization_every_n_steps steps (path, markers): a path grows
-# with the run, so its history is kept short.
-LATCHED_QOS = reliable_keep_last(100, DurabilityPolicy.TRANSIENT_LOCAL)
+# Latest state (the map, the path, the markers): transient local with the latest sample
+# only, so that a viewer or recorder that joins late gets the current state, not the run's
+# first steps.
+LATEST_QOS = reliable_keep_last(1, DurabilityPolicy.TRANSIENT_LOCAL)
+# The broker's fused map as read: transient local (a restarted robot gets the current map
+# at once), deep as the inputs.
+FUSED_INPUT_QOS = reliable_keep_last(10000, DurabilityPolicy.TRANSIENT_LOCAL)
+ESTIMATES_TOPIC = '/fleet/landmark_estimates'
+FUSED_TOPIC = '/fleet/fused_landmarks'
+# Health (/diagnostics): WARN from this many observation sets waiting for odometry, ERROR
+# from ERROR_STEPS_BEHIND.
+WARN_STEPS_BEHIND = 10
+ERROR_STEPS_BEHIND = 100
 
 MAX_PENDING_OBSERVATIONS = 1000
 # An observation set waiting for the odometry to reach it: stamp [s], its step, the
@@ -118,12 +132,15 @@ def _parameter_table(defaults: FastSlamConfig):
             'Synchronous runs: finish a step only after the broker answered it')),
         ('fusion_wait_timeout_s', 2.0, descriptor(
             'Wall time to wait for the broker before going on alone', float_range=(0.0, 3600.0))),
-        ('estimates_topic', '/fleet/landmark_estimates',
-         descriptor('Where landmark estimates go to the broker')),
-        ('fused_topic', '/fleet/fused_landmarks', descriptor('Where fused estimates come from')),
         ('map_frame', 'map', descriptor('World frame of poses and landmarks')),
+        ('odom_frame', '', descriptor(
+            'Frame odometry poses must be in; empty: <robot_id>/odom')),
         ('base_frame', '', descriptor(
-            'Frame observations must be in; empty: <robot_id>/base_link')),
+            'Frame observations and the odometry\'s child frame must be in; empty: '
+            '<robot_id>/base_link')),
+        ('publish_tf', True, descriptor(
+            'Publish map -> odom_frame on /tf at every pose (REP 105: the correction of the '
+            'odometry by the filter)')),
         ('max_prediction_interval_s', 0.5, descriptor(
             'Predict on odometry alone once it is this far [s] ahead of the last observation; '
             '0 never', float_range=(0.0, 3600.0))),
@@ -162,12 +179,12 @@ class FastSlamNode(Node):
         self.wait_for_fusion = value('wait_for_fusion') and self.fusion_enabled
         self.fusion_wait_timeout_s = value('fusion_wait_timeout_s')
         self.map_frame = value('map_frame')
+        self.odom_frame = value('odom_frame') or f'{self.robot_id}/odom'
         self.base_frame = value('base_frame') or f'{self.robot_id}/base_link'
         self.max_prediction_interval_s = value('max_prediction_interval_s')
         self.max_stamp_lead_s = value('max_stamp_lead_s')
         self.visualization_every = value('visualization_every_n_steps')
         self.path_max_poses = value('path_max_poses')
-        self.fused_topic = value('fused_topic')
         self.required_output_subscribers = value('required_output_subscribers')
         self.outputs_matched = self.required_output_subscribers == 0
 
@@ -182,6 +199,8 @@ class FastSlamNode(Node):
         self.broker_silent = False  # set after a wait timeout, cleared by the next fused map
         self.fused_step = None  # step of the last fused map accepted
         self.rejections = collections.Counter()
+        self.reported_rejections = collections.Counter()  # as of the last health report
+        self.reported_timeouts = self.reported_recoveries = 0
         self.rejection_log = Throttle()
         self.steps_processed = 0
         self.last_step = None  # of the last step run
@@ -194,22 +213,25 @@ class FastSlamNode(Node):
         self.path = Path(header=Header(frame_id=self.map_frame))
 
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'pose', STREAM_QOS)
-        self.path_pub = self.create_publisher(Path, 'path', LATCHED_QOS)
+        self.path_pub = self.create_publisher(Path, 'path', LATEST_QOS)
         self.particles_pub = self.create_publisher(PoseArray, 'particles', STREAM_QOS)
-        self.map_pub = self.create_publisher(LandmarkEstimateArray, 'landmarks', LATCHED_STREAM_QOS)
-        self.markers_pub = self.create_publisher(MarkerArray, 'landmark_markers', LATCHED_QOS)
+        self.map_pub = self.create_publisher(LandmarkEstimateArray, 'landmarks', LATEST_QOS)
+        self.markers_pub = self.create_publisher(MarkerArray, 'landmark_markers', LATEST_QOS)
         self.status_pub = self.create_publisher(RobotStatus, 'status', STREAM_QOS)
-        self.estimates_pub = None
+        self.tf_pub = (self.create_publisher(TFMessage, TF_TOPIC, TF_QOS)
+                       if value('publish_tf') else None)
+        self.estimates_pub = self.fused_sub = None
         if self.fusion_enabled:
             self.estimates_pub = self.create_publisher(
-                LandmarkEstimateArray, value('estimates_topic'), STREAM_QOS)
-            self.create_subscription(LandmarkEstimateArray, self.fused_topic, self.on_fused,
-                                     LATCHED_STREAM_QOS)
+                LandmarkEstimateArray, ESTIMATES_TOPIC, STREAM_QOS)
+            self.fused_sub = self.create_subscription(
+                LandmarkEstimateArray, FUSED_TOPIC, self.on_fused, FUSED_INPUT_QOS)
         self.create_subscription(Odometry, 'odom', self.on_odometry, INPUT_QOS)
         self.create_subscription(LandmarkObservationArray, 'landmark_observations',
                                  self.on_observations, INPUT_QOS)
         # Wall-time timeouts need a steady clock: simulated time stands still while waiting.
         self.create_timer(0.05, self.check_holds, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.diagnostics = DiagnosticsPublisher(self, 'FastSLAM', self.robot_id, self.health)
         self.get_logger().info(
             f'{self.robot_id}: {config.num_particles} particles, resampling={config.resampling}, '
             f'fusion={"on (" + config.external_estimate_mode + ")" if self.fusion_enabled else "off"}'
@@ -229,8 +251,9 @@ class FastSlamNode(Node):
 
     def on_odometry(self, msg):
         stamp, pose = conversions.odometry_sample(msg)
-        if msg.child_frame_id != self.base_frame:
-            self.reject('odometry_wrong_frame', f'child frame {msg.child_frame_id!r}')
+        if msg.child_frame_id != self.base_frame or msg.header.frame_id != self.odom_frame:
+            self.reject('odometry_wrong_frame', f'frame {msg.header.frame_id!r}, child frame '
+                        f'{msg.child_frame_id!r}')
             return
         if not conversions.is_unit_quaternion(msg.pose.pose.orientation):
             self.reject('odometry_orientation_invalid', f'{msg.pose.pose.orientation}')
@@ -250,7 +273,8 @@ class FastSlamNode(Node):
         self.process()
 
     def on_observations(self, msg):
-        """Queue an observation set; a bad one is dropped whole, before it becomes a step."""
+        """Queue an observation set; one for another robot or frame, or out of order, is
+        dropped whole (its entries are screened one by one when its step runs)."""
         stamp = conversions.stamp_to_seconds(msg.header.stamp)
         if msg.robot_id and msg.robot_id != self.robot_id:
             self.reject('observation_wrong_robot', f'robot_id {msg.robot_id!r}')
@@ -268,8 +292,6 @@ class FastSlamNode(Node):
         else:
             try:
                 observations = conversions.observations_from_message(msg)
-                if self.slam is not None:
-                    self.slam.check_observations(observations)
             except InvalidInputError as error:
                 self.reject(error.reason, error)
                 return
@@ -317,7 +339,7 @@ class FastSlamNode(Node):
 
     def broker_matched(self):
         return (self.estimates_pub.get_subscription_count() > 0
-                and self.count_publishers(self.fused_topic) > 0)
+                and self.fused_sub.get_publisher_count() > 0)
 
     def output_publishers(self):
         return [self.pose_pub, self.path_pub, self.particles_pub, self.map_pub,
@@ -371,24 +393,23 @@ class FastSlamNode(Node):
     def run_step(self, stamp, step, observations, header_stamp):
         self.predict_to(stamp)
         self.last_observation_stamp, self.last_observation_time = stamp, header_stamp
-        try:
-            result = self.slam.update(observations)
-        except InvalidInputError as error:
-            self.reject(error.reason, error)
-            observations = None
-        else:
-            for landmark_id in result.gated_landmarks:
-                self.reject('observation_outlier', f'landmark {landmark_id} beyond the gate')
-            if result.ungated_landmarks:
-                self.get_logger().warning(
-                    f'step {step}: took {len(result.ungated_landmarks)} observation(s) beyond '
-                    f'the gate (landmarks {list(result.ungated_landmarks)}) after '
-                    f'{self.slam.config.outlier_gate_recovery} in a row were left out',
-                    throttle_duration_sec=LOG_THROTTLE_S)
+        result = self.slam.update(observations)
+        for dropped in result.dropped:  # one bad entry costs that entry
+            self.reject(dropped.reason, f'step {step}, entry {dropped.index} (landmark '
+                        f'{dropped.landmark_id})')
+        observed = np.unique(np.delete(observations.ids, [d.index for d in result.dropped]))
+        for landmark_id in result.gated_landmarks:
+            self.reject('observation_outlier', f'landmark {landmark_id} beyond the gate')
+        if result.ungated_landmarks:
+            self.get_logger().warning(
+                f'step {step}: took {len(result.ungated_landmarks)} observation(s) beyond '
+                f'the gate (landmarks {list(result.ungated_landmarks)}) after '
+                f'{self.slam.config.outlier_gate_recovery} in a row were left out',
+                throttle_duration_sec=LOG_THROTTLE_S)
         self.last_result = self.slam.resample_if_needed()
         self.degenerate_recoveries += int(self.last_result.degenerate_weights_recovered)
         self.last_step = step
-        self.publish_step(header_stamp, step, observations)
+        self.publish_step(header_stamp, step, observed)
         self.round_trip_ms = 0.0
         if self.should_wait_for_broker():
             self.awaiting_fused_step, self.awaiting_since = step, time.monotonic()
@@ -430,12 +451,18 @@ class FastSlamNode(Node):
         return Header(stamp=stamp, frame_id=self.map_frame)
 
     def publish_pose(self, stamp):
+        """The pose estimate and, with publish_tf, map -> odom at ``stamp`` (the filter's
+        time, to which the odometry track's cursor was moved)."""
         mean, covariance = self.slam.pose_estimate()
         self.pose_pub.publish(conversions.pose_with_covariance_message(mean, covariance,
                                                                       self.header(stamp)))
+        if self.tf_pub is not None:
+            correction = odometry_correction(mean, self.odometry.cursor_pose)
+            self.tf_pub.publish(tf_message([transform_message(
+                self.map_frame, self.odom_frame, stamp, correction)]))
         return mean
 
-    def publish_step(self, stamp, step, observations):
+    def publish_step(self, stamp, step, observed):
         header = self.header(stamp)
         mean = self.publish_pose(stamp)
         self.path.header.stamp = header.stamp
@@ -446,8 +473,6 @@ class FastSlamNode(Node):
         self.map_pub.publish(conversions.landmark_estimates_message(
             estimates, header, self.robot_id, step, (self.robot_id,)))
         if self.estimates_pub is not None:
-            observed = (np.unique(observations.ids) if observations is not None
-                        else np.empty(0, dtype=np.int64))
             self.estimates_pub.publish(conversions.landmark_estimates_message(
                 self.slam.landmark_estimates(observed), header, self.robot_id, step,
                 (self.robot_id,)))
@@ -470,6 +495,64 @@ class FastSlamNode(Node):
             degenerate_weight_recoveries=self.degenerate_recoveries,
             broker_wait_timeouts=self.broker_wait_timeouts, fusion_round_trip_ms=self.round_trip_ms,
             rejected_reasons=reasons, rejected_counts=[self.rejections[r] for r in reasons]))
+
+
+    def health(self):
+        """This robot's health for /diagnostics, over the period since the last report.
+
+        ERROR: the broker is silent while the robot should wait for it (it goes on alone),
+        observation sets overflowed the queue (no odometry reaches them), or at least
+        ERROR_STEPS_BEHIND sets wait for odometry. WARN: no odometry yet, the first step is
+        held for subscribers, inputs (messages or entries) were rejected (by reason), steps
+        went on without the broker's answer, the weights were reset, or at least
+        WARN_STEPS_BEHIND sets wait.
+        """
+        health = Health()
+        rejected = self.rejections - self.reported_rejections
+        self.reported_rejections = collections.Counter(self.rejections)
+        timeouts = self.broker_wait_timeouts - self.reported_timeouts
+        recoveries = self.degenerate_recoveries - self.reported_recoveries
+        self.reported_timeouts = self.broker_wait_timeouts
+        self.reported_recoveries = self.degenerate_recoveries
+        behind = len(self.pending)
+        if self.slam is None:
+            health.warn('waiting for the first odometry')
+        elif not self.outputs_matched:
+            health.warn('holding the first step until every output has '
+                        f'{self.required_output_subscribers} subscriber(s)')
+        if self.wait_for_fusion and self.broker_silent:
+            health.error('the broker is silent: going on alone')
+        if rejected.get('observation_queue_overflow'):
+            health.error('observations overflow the queue: no odometry reaches them')
+        if behind >= ERROR_STEPS_BEHIND:
+            health.error(f'{behind} steps behind (observation sets waiting for odometry)')
+        elif behind >= WARN_STEPS_BEHIND:
+            health.warn(f'{behind} steps behind (observation sets waiting for odometry)')
+        if rejected:
+            health.warn(f'rejected {rejected.total()} input(s): {counts_text(rejected)}')
+        if timeouts:
+            health.warn(f'{timeouts} step(s) without the broker\'s answer')
+        if recoveries:
+            health.warn(f'weights reset to uniform {recoveries} time(s)')
+        result = self.last_result
+        for key, value in (
+                ('step', self.last_step if self.last_step is not None else ''),
+                ('steps processed', self.steps_processed), ('steps behind', behind),
+                ('particles', self.config.num_particles),
+                ('effective sample size', float(result.effective_sample_size) if result else ''),
+                ('landmarks mapped', self.slam.num_landmarks if self.slam else 0),
+                ('fused estimates applied', self.fused_applied),
+                ('fusion round trip [ms]', float(self.round_trip_ms)),
+                ('broker wait timeouts', self.broker_wait_timeouts),
+                ('degenerate weight recoveries', self.degenerate_recoveries),
+                ('rejected', self.rejections.total())):
+            health.value(key, value)
+        for reason, count in sorted(self.rejections.items()):
+            health.value(f'rejected {reason}', count)
+        for reason, count in sorted(rejected.items()):
+            health.value(f'rejected {reason} (last period)', count)
+        return health, (f'step {self.last_step}' if self.last_step is not None
+                        else 'no step yet')
 
 
 def main(args=None):

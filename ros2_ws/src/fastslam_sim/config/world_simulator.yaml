@@ -11,7 +11,8 @@
     rate_hz: 0.0                        # free-running steps per second; 0: 1 / the scenario's step period
     required_subscribers: 1             # subscribers each robot's odom and observations need before step 0
     required_observers: 0               # subscribers ground_truth and /clock need before step 0 (a recorder)
-    ready_topic: ""                     # std_msgs/Bool (latched) that must be true before step 0; "": none
+    wait_for_recorder: false            # start only once /recorder/ready (std_msgs/Bool, latched) says true
+    publish_tf: true                    # each robot's <robot>/odom -> <robot>/base_link on /tf
     startup_timeout_s: 60.0             # give up when the nodes are not there after this long [s]
     max_steps_ahead: 2                  # synchronous: steps out but not yet reported by every robot (1: strict)
     sync_timeout_s: 5.0                 # synchronous: go on without a robot silent for this long [s]

@@ -6,7 +6,8 @@ Topics, per robot under its namespace (/robot1/...), QoS in docs/nodes.md:
   odom (nav_msgs/Odometry, integrated from the commanded controls),
   landmark_observations (fastslam_msgs/LandmarkObservationArray),
   ground_truth (geometry_msgs/PoseStamped)
-and /landmarks/ground_truth (fastslam_msgs/LandmarkEstimateArray, latched), /clock.
+and /landmarks/ground_truth (fastslam_msgs/LandmarkEstimateArray, latched), /clock, and
+/tf (tf2_msgs/TFMessage: every robot's <robot>/odom -> <robot>/base_link, the odometry pose).
 
 Synchronous mode publishes step k + max_steps_ahead only after every robot reported step
 k on its ``status`` topic (and, with ``rate_hz``, no faster than that); free-running mode
@@ -21,6 +22,7 @@ from rosgraph_msgs.msg import Clock
 from fastslam_util.conversions import seconds_to_stamp
 from fastslam_util.input_feeder import InputFeeder, run_feeder
 from fastslam_util.parameters import descriptor
+from fastslam_util.tf import transform_message
 
 from . import conversions
 from .core.models import motion_step
@@ -61,6 +63,7 @@ class WorldSimulatorNode(InputFeeder):
         self.map_pub.publish(conversions.landmark_map_message(
             self.scenario.landmark_ids, self.scenario.landmark_positions,
             self.header(t, self.map_frame)))
+        self.publish_odometry_tf([self.odometry_transform(name, t) for name in self.robots])
         for name, pose in self.world.true_poses().items():
             odom, _, truth = self.pubs[name]
             odom.publish(conversions.odometry_message(
@@ -74,10 +77,12 @@ class WorldSimulatorNode(InputFeeder):
         t = self.start_time_s + (k + 1) * self.step_period_s
         self.clock_pub.publish(Clock(clock=seconds_to_stamp(t)))
         for name, robot_step in steps.items():
-            odom, observations, truth = self.pubs[name]
             # Odometry integrates the commanded control with the motion model, noise-free.
             self.odometry_poses[name] = motion_step(self.odometry_poses[name], robot_step.control,
                                                     np.zeros(2))
+        self.publish_odometry_tf([self.odometry_transform(name, t) for name in steps])
+        for name, robot_step in steps.items():
+            odom, observations, truth = self.pubs[name]
             odom.publish(conversions.odometry_message(
                 self.odometry_poses[name], robot_step.control, self.step_period_s,
                 self.header(t, f'{name}/odom'), f'{name}/base_link'))
@@ -87,6 +92,11 @@ class WorldSimulatorNode(InputFeeder):
                 name, k, robot_step.observed_ids, robot_step.observed_xy,
                 self.header(t, f'{name}/base_link')))
         return k
+
+
+    def odometry_transform(self, name, t):
+        return transform_message(f'{name}/odom', f'{name}/base_link', seconds_to_stamp(t),
+                                 self.odometry_poses[name])
 
 
 def main(args=None):

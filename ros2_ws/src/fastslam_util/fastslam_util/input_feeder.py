@@ -4,7 +4,9 @@ It owns the per-robot input publishers, waits until the robots (and a recorder) 
 matched, then publishes steps either in lockstep with the robots' status reports
 (synchronous: at most ``max_steps_ahead`` steps not yet reported by every robot, and
 optionally no more than ``rate_hz`` steps per second) or at a fixed rate (free-running),
-and exits after the last step.
+and exits after the last step. As a robot's driver would, it publishes each robot's
+``<robot>/odom -> <robot>/base_link`` on ``/tf`` (one TFMessage a step, before the step's
+inputs), unless ``publish_tf`` is false.
 """
 import collections
 import json
@@ -17,18 +19,23 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Header
+from tf2_msgs.msg import TFMessage
 
 from .conversions import seconds_to_stamp
 from .lockstep import Lockstep
 from .node import Throttle, run_node, wait_for_acknowledgements
 from .parameters import declare_parameters, descriptor
 from .qos import LATCHED_QOS, reliable_keep_last
+from .tf import TF_TOPIC, tf_message, tf_qos
 
 # A replay sends up to ~2000 odometry and ground-truth messages per second and robot
 # (MRCLAM: ~13 of each per 0.2 s step, at up to 40 steps/s): the history holds seconds of
 # them (see fastslam_util.qos).
 STREAM_QOS = reliable_keep_last(10000)
 CLOCK_QOS = reliable_keep_last(1000)
+TF_QOS = tf_qos(1000)  # one message a step
+# The recorder's readiness (std_msgs/Bool, latched), remappable with -r.
+READY_TOPIC = '/recorder/ready'
 MODES = ('synchronous', 'free_running')
 PROGRESS_EVERY_FRACTION = 0.1
 ACK_TIMEOUT_S = 30.0  # at most this long [s] at the end for subscribers to acknowledge
@@ -46,9 +53,11 @@ FEEDER_PARAMETERS = [
     ('required_observers', 0, descriptor(
         'Subscribers ground_truth and /clock need before the run starts (a recorder)',
         integer_range=(0, 100))),
-    ('ready_topic', '', descriptor(
-        'std_msgs/Bool topic (latched) that must say true before the run starts, e.g. the '
-        'recorder\'s /recorder/ready; empty: none')),
+    ('wait_for_recorder', False, descriptor(
+        'Start the run only once /recorder/ready (std_msgs/Bool, latched; remappable) says '
+        'true: the recorder has every topic matched')),
+    ('publish_tf', True, descriptor(
+        'Publish each robot\'s <robot>/odom -> <robot>/base_link on /tf, as its driver would')),
     ('startup_timeout_s', 60.0, descriptor(
         'Wall time to wait for the robots and subscribers before giving up',
         float_range=(0.0, 3600.0))),
@@ -88,7 +97,7 @@ class InputFeeder(Node):
         self.first_step_at = None
         self.running = False
         self.finished = False
-        self.ready_signal = not self.value('ready_topic')
+        self.ready_signal = not self.value('wait_for_recorder')
         self.steps_published = 0
         self.step_allowed = True  # synchronous mode under a rate cap: the cap allows a step
         self.next_progress = PROGRESS_EVERY_FRACTION
@@ -108,6 +117,8 @@ class InputFeeder(Node):
         self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
         self.map_pub = self.create_publisher(LandmarkEstimateArray, '/landmarks/ground_truth',
                                              LATCHED_QOS)
+        self.tf_pub = (self.create_publisher(TFMessage, TF_TOPIC, TF_QOS)
+                       if self.value('publish_tf') else None)
         self.pubs = {name: (
             self.create_publisher(Odometry, f'/{name}/odom', STREAM_QOS),
             self.create_publisher(LandmarkObservationArray, f'/{name}/landmark_observations',
@@ -118,7 +129,7 @@ class InputFeeder(Node):
             RobotStatus, f'/{name}/status', lambda msg, n=name: self.on_status(n, msg),
             STREAM_QOS) for name in self.robots}
         if not self.ready_signal:
-            self.create_subscription(Bool, self.value('ready_topic'), self.on_ready, LATCHED_QOS)
+            self.create_subscription(Bool, READY_TOPIC, self.on_ready, LATCHED_QOS)
         self.startup_timer = self.create_timer(0.02, self.start_when_ready)
 
     # ------------------------------------------------------------------ start
@@ -128,7 +139,7 @@ class InputFeeder(Node):
     def missing_nodes(self):
         """What the run still waits for before its first step."""
         required, observers = self.value('required_subscribers'), self.value('required_observers')
-        missing = [] if self.ready_signal else [f'true on {self.value("ready_topic")}']
+        missing = [] if self.ready_signal else [f'true on {self.resolve_topic_name(READY_TOPIC)}']
         if self.clock_pub.get_subscription_count() < observers:
             missing.append('/clock subscribers')
         for name in self.robots:
@@ -162,6 +173,11 @@ class InputFeeder(Node):
             self.create_timer(1.0 / (self.rate_hz or 1.0 / self.step_period_s), self.step)
 
     # ------------------------------------------------------------------- steps
+    def publish_odometry_tf(self, transforms):
+        """``odom -> base_link`` transforms (geometry_msgs/TransformStamped) of a step."""
+        if self.tf_pub is not None and transforms:
+            self.tf_pub.publish(tf_message(transforms))
+
     def header(self, stamp_s, frame):
         return Header(stamp=seconds_to_stamp(stamp_s), frame_id=frame)
 

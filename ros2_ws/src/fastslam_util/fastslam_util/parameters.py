@@ -1,5 +1,6 @@
 """Parameter descriptors: every parameter is declared once, with a description and range."""
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.parameter import Parameter
 
 
 def descriptor(description, read_only=True, float_range=None, integer_range=None):
@@ -22,7 +23,24 @@ def descriptor(description, read_only=True, float_range=None, integer_range=None
     return result
 
 
+class StringList(list):
+    """The default of a ``string_array`` parameter, e.g. ``StringList()`` for an empty list
+    (rclpy takes a plain ``[]`` for a byte array)."""
+
+
 def declare_parameters(node, table):
-    """Declare every ``(name, default, descriptor)`` of ``table`` on ``node``."""
+    """Declare every ``(name, default, descriptor)`` of ``table`` on ``node``.
+
+    A :class:`StringList` default declares a ``string_array`` parameter, empty or not.
+    """
     for name, default, parameter_descriptor in table:
-        node.declare_parameter(name, default, parameter_descriptor)
+        if isinstance(default, StringList):
+            declared = node.declare_parameter(name, Parameter.Type.STRING_ARRAY,
+                                              parameter_descriptor)
+            if declared.type_ == Parameter.Type.NOT_SET:
+                # Not given: rclpy can declare a typed parameter without a value only, so
+                # the default is set as rclpy's own declaration would set it.
+                node._parameters[name] = Parameter(name, Parameter.Type.STRING_ARRAY,
+                                                   list(default))
+        else:
+            node.declare_parameter(name, default, parameter_descriptor)

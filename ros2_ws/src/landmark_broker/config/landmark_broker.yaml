@@ -10,12 +10,10 @@
     # Estimates stamped older than this [s] are rejected; a robot silent this long is stale and
     # left out of fusion until it reports again. Runs use simulated time (use_sim_time: true).
     staleness_timeout_s: 5.0
-    allowed_robots: ""                  # comma-separated robot ids accepted (and waited for when synchronous); "": any
+    allowed_robots: []                  # robot ids accepted (and waited for when synchronous); []: any
     synchronous: false                  # fuse a step once every expected robot reported it (deterministic runs)
     sync_wait_timeout_s: 1.0            # synchronous: wall time to wait for missing robots before fusing without them
     publish_period_s: 0.1               # free-running: period [s] of fusing and publishing
-    estimates_topic: "/fleet/landmark_estimates"   # robots' reports in
-    fused_topic: "/fleet/fused_landmarks"          # fused map out (reliable, transient local)
     map_frame: "map"
     required_output_subscribers: 0      # listen to the robots only once the fused map and status have
                                         # this many matched subscribers (1: a recorder); 0: at once

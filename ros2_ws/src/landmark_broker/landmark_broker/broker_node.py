@@ -2,19 +2,23 @@
 
     ros2 run landmark_broker landmark_broker --ros-args -p strategy:=covariance_intersection
 
-Topics (QoS in docs/nodes.md):
-  in   <estimates_topic> (fastslam_msgs/LandmarkEstimateArray, one per robot step, source = robot)
-  out  <fused_topic> (fastslam_msgs/LandmarkEstimateArray, reliable, transient local: the whole
-       current fused map, so a robot that joins late or restarts gets it at once),
-       ~/status (fastslam_msgs/BrokerStatus)
+Topics (any can be remapped with -r; QoS in docs/nodes.md):
+  in   /fleet/landmark_estimates (fastslam_msgs/LandmarkEstimateArray, one per robot step,
+       source = robot)
+  out  /fleet/fused_landmarks (fastslam_msgs/LandmarkEstimateArray, reliable, transient local,
+       the latest only: the whole current fused map, so a robot or viewer that joins late or
+       restarts gets it at once), ~/status (fastslam_msgs/BrokerStatus), /diagnostics
+       (diagnostic_msgs/DiagnosticArray, once a second)
 """
+import collections
 import sys
 import time
 
 from fastslam_msgs.msg import BrokerStatus, LandmarkEstimateArray
+from fastslam_util.diagnostics import DiagnosticsPublisher, Health, counts_text
 from fastslam_util.errors import ConfigError
 from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
-from fastslam_util.parameters import declare_parameters, descriptor
+from fastslam_util.parameters import StringList, declare_parameters, descriptor
 from fastslam_util.qos import reliable_keep_last
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -29,8 +33,15 @@ STREAM_QOS = reliable_keep_last(1000)
 # The robots' reports as read: deep, so that a flood of bad reports cannot push valid ones
 # out of the reader's history while the node is behind.
 INPUT_QOS = reliable_keep_last(10000)
-# The fused map, sent every step, latched for late joiners (a restarted robot).
-LATCHED_STREAM_QOS = reliable_keep_last(1000, DurabilityPolicy.TRANSIENT_LOCAL)
+# The fused map, sent every step: latest state, so transient local with the latest map only
+# (a robot that restarts, a viewer that joins late get the current map, not the first).
+LATEST_QOS = reliable_keep_last(1, DurabilityPolicy.TRANSIENT_LOCAL)
+ESTIMATES_TOPIC = '/fleet/landmark_estimates'
+FUSED_TOPIC = '/fleet/fused_landmarks'
+# Health (/diagnostics): WARN from this many steps reported but not fused, ERROR from
+# ERROR_STEPS_BEHIND.
+WARN_STEPS_BEHIND = 10
+ERROR_STEPS_BEHIND = 100
 
 
 PARAMETERS = [
@@ -39,9 +50,8 @@ PARAMETERS = [
     ('staleness_timeout_s', 5.0, descriptor(
         'Estimates stamped older than this [s] are rejected; robots silent this long are '
         'stale and left out of fusion', float_range=(0.0, 1e6))),
-    ('allowed_robots', '', descriptor(
-        'Comma-separated robot ids accepted (and, in synchronous mode, waited for); '
-        'empty: any robot')),
+    ('allowed_robots', StringList(), descriptor(
+        'Robot ids accepted (and, in synchronous mode, waited for); empty: any robot')),
     ('synchronous', False, descriptor(
         'Fuse a step once every expected robot has reported it (deterministic runs)')),
     ('sync_wait_timeout_s', 1.0, descriptor(
@@ -49,8 +59,6 @@ PARAMETERS = [
         float_range=(0.0, 3600.0))),
     ('publish_period_s', 0.1, descriptor(
         'Free-running mode: period [s] of fusing and publishing', float_range=(0.001, 3600.0))),
-    ('estimates_topic', '/fleet/landmark_estimates', descriptor('Robots\' reports')),
-    ('fused_topic', '/fleet/fused_landmarks', descriptor('Fused map out')),
     ('map_frame', 'map', descriptor('World frame of the estimates')),
     ('required_output_subscribers', 0, descriptor(
         'Subscribe to the robots only once the fused map and status topics have this many '
@@ -69,7 +77,7 @@ class LandmarkBrokerNode(Node):
         def value(name):
             return self.get_parameter(name).value
 
-        allowed = tuple(r.strip() for r in value('allowed_robots').split(',') if r.strip())
+        allowed = tuple(r.strip() for r in value('allowed_robots') if r.strip())
         self.broker = LandmarkBroker(BrokerConfig(
             strategy=value('strategy'), staleness_timeout_s=value('staleness_timeout_s'),
             allowed_robots=allowed).validate())
@@ -88,14 +96,16 @@ class LandmarkBrokerNode(Node):
         self.rejection_log = Throttle()
         self.fusions = 0
         self.fused_count = 0
+        self.round_trip_ms = 0.0      # first report of the last fused step to its fused map
+        self.sync_timeouts = 0        # synchronous steps fused without every robot
+        self.reported_rejections = collections.Counter()  # as of the last health report
+        self.reported_sync_timeouts = 0
 
-        self.fused_pub = self.create_publisher(LandmarkEstimateArray, value('fused_topic'),
-                                               LATCHED_STREAM_QOS)
+        self.fused_pub = self.create_publisher(LandmarkEstimateArray, FUSED_TOPIC, LATEST_QOS)
         self.status_pub = self.create_publisher(BrokerStatus, '~/status', STREAM_QOS)
         # A subscriber that has discovered these writers may not yet be known to them, and
         # misses what is published in between: robots (synchronous ones wait for this
         # subscription) are heard only once the outputs are matched on this side.
-        self.estimates_topic = value('estimates_topic')
         self.required_output_subscribers = value('required_output_subscribers')
         self.matching_timer = self.create_timer(
             0.02, self.subscribe_when_outputs_matched,
@@ -108,6 +118,7 @@ class LandmarkBrokerNode(Node):
         else:
             self.create_timer(value('publish_period_s'), self.publish_if_changed)
         self.create_timer(1.0, self.publish_status)
+        self.diagnostics = DiagnosticsPublisher(self, 'fusion', self.get_name(), self.health)
         self.get_logger().info(
             f'strategy={self.strategy}, {"synchronous" if self.synchronous else "free-running"}, '
             f'robots={",".join(allowed) or "any"}')
@@ -120,7 +131,7 @@ class LandmarkBrokerNode(Node):
                 'and status before listening to the robots', throttle_duration_sec=LOG_THROTTLE_S)
             return
         self.destroy_timer(self.matching_timer)
-        self.create_subscription(LandmarkEstimateArray, self.estimates_topic, self.on_estimates,
+        self.create_subscription(LandmarkEstimateArray, ESTIMATES_TOPIC, self.on_estimates,
                                  INPUT_QOS)
 
     def now_s(self, report_stamp_s=None):
@@ -185,6 +196,7 @@ class LandmarkBrokerNode(Node):
             f'step {self.newest_step}: no report from {", ".join(sorted(missing))} within '
             f'{self.sync_wait_timeout_s} s: fusing without them until they report again')
         self.absent_robots |= missing
+        self.sync_timeouts += 1
         self.publish_fused(self.newest_step, self.newest_stamp)
 
     # ------------------------------------------------------ free-running mode
@@ -197,6 +209,8 @@ class LandmarkBrokerNode(Node):
         fused = self.broker.fuse(self.now_s())
         self.fused_pub.publish(conversions.fused_map_message(
             fused, Header(frame_id=self.map_frame, stamp=stamp), self.get_name(), step))
+        if self.waiting_since is not None and (self.fused_step is None or step > self.fused_step):
+            self.round_trip_ms = 1e3 * (time.monotonic() - self.waiting_since)
         self.fused_step, self.fused_stamp, self.changed = step, stamp, False
         self.fusions += 1
         self.fused_count = len(fused)
@@ -214,6 +228,56 @@ class LandmarkBrokerNode(Node):
             fused_landmarks=self.fused_count, estimates_received=self.estimates_received,
             fusions=self.fusions, rejected_reasons=reasons,
             rejected_counts=[rejections[r] for r in reasons]))
+
+
+    def health(self):
+        """The broker's health for /diagnostics, over the period since the last report.
+
+        ERROR: robots were heard but every one is stale now, or at least ERROR_STEPS_BEHIND
+        steps were reported but not fused. WARN: no robot heard yet, some robots are stale,
+        reports were rejected (by reason), synchronous steps were fused without a robot
+        that did not report in time, or at least WARN_STEPS_BEHIND steps are behind.
+        """
+        health = Health()
+        now = self.now_s()
+        live, stale = sorted(self.broker.live_robots(now)), sorted(self.broker.stale_robots(now))
+        rejections = collections.Counter(self.broker.rejection_counts)
+        rejected = rejections - self.reported_rejections
+        self.reported_rejections = rejections
+        timeouts = self.sync_timeouts - self.reported_sync_timeouts
+        self.reported_sync_timeouts = self.sync_timeouts
+        behind = (0 if self.newest_step is None
+                  else self.newest_step - (self.fused_step if self.fused_step is not None else -1))
+        if not live and not stale:
+            health.warn('no robot heard yet')
+        elif not live:
+            health.error(f'every robot is stale: {", ".join(stale)}')
+        elif stale:
+            health.warn(f'stale robots (left out of fusion): {", ".join(stale)}')
+        if behind >= ERROR_STEPS_BEHIND:
+            health.error(f'{behind} steps behind (reported, not fused)')
+        elif behind >= WARN_STEPS_BEHIND:
+            health.warn(f'{behind} steps behind (reported, not fused)')
+        if rejected:
+            health.warn(f'rejected {rejected.total()} estimate(s): {counts_text(rejected)}')
+        if timeouts:
+            health.warn(f'{timeouts} step(s) fused without a robot that did not report in time')
+        for key, value in (
+                ('step', self.fused_step if self.fused_step is not None else ''),
+                ('newest step reported', self.newest_step if self.newest_step is not None else ''),
+                ('steps behind', behind), ('strategy', self.strategy),
+                ('live robots', live), ('stale robots', stale),
+                ('fused landmarks', self.fused_count),
+                ('estimates received', self.estimates_received), ('fusions', self.fusions),
+                ('fusion round trip [ms]', float(self.round_trip_ms)),
+                ('synchronous wait timeouts', self.sync_timeouts),
+                ('rejected', rejections.total())):
+            health.value(key, value)
+        for reason, count in sorted(rejections.items()):
+            health.value(f'rejected {reason}', count)
+        for reason, count in sorted(rejected.items()):
+            health.value(f'rejected {reason} (last period)', count)
+        return health, f'fusing {len(live)} robot(s), step {self.fused_step}'
 
 
 def main(args=None):
