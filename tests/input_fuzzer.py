@@ -14,7 +14,8 @@ each step's stamp and the robot's odometry pose.
 Each message is built against the last step k the robot reported (read again for every
 message), and is invalid in one known way, so the fuzzer knows which reason its receiver
 must count: malformed values (NaN, infinite, huge, negative or enormous ids, bad
-covariances, very large arrays with one bad entry), a wrong frame or robot, or an order
+covariances, very large arrays with one bad entry) where a whole message is rejected for
+one bad entry (fused maps), a wrong frame or robot, or an order
 the real source cannot produce: stamps or steps at or before what every receiver has
 already taken (the robot: step k; the other robot: k - 2, which it finished before the
 broker could fuse k - 1; the feeder: the robot's k - max_steps_ahead, which it had before
@@ -35,11 +36,19 @@ Prints, at the end, one JSON object: the robot's step at each batch sent, what t
 saw of the run (for a failed one) and, per topic, the messages sent per kind and the
 rejections expected per reason.
 Exits 1 if it could not send them all, or not every subscriber acknowledged them.
+
+A robot drops a bad entry of an observation set and uses the rest (one bad entry costs one
+entry), so bad observation entries cannot come from this process: a set with valid entries
+and a fresh step would be a step. They ride on the run's own sets instead:
+:func:`write_dirty_inputs` copies a recorded run's inputs with bad entries added to one
+robot's observation sets, for the replay to feed.
 """
 import argparse
 import collections
 import json
 import math
+import re
+import shutil
 import sys
 import threading
 import time
@@ -51,13 +60,15 @@ import rclpy.executors
 from builtin_interfaces.msg import Time
 from fastslam_msgs.msg import (LandmarkEstimate, LandmarkEstimateArray, LandmarkObservation,
                                LandmarkObservationArray, RobotStatus)
-from fastslam_bag.bag_io import read_messages
+from fastslam_bag.bag_io import (LATCHED_QOS, VOLATILE_QOS, BagTopic, BagWriter, read_messages,
+                                 read_raw_messages, typestore_with_workspace_types)
 from fastslam_util.conversions import stamp_to_seconds
 from fastslam_util.input_feeder import FEEDER_PARAMETERS
 from fastslam_util.qos import reliable_keep_last
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Header
 
 STREAM_QOS = reliable_keep_last(1000)
@@ -73,7 +84,7 @@ DEFAULT_STEPS_AHEAD = next(default for name, default, _ in FEEDER_PARAMETERS
                            if name == 'max_steps_ahead')
 NAN, INF = math.nan, math.inf
 BAD_NUMBERS = (NAN, INF, -INF)
-# Observation values a robot rejects, with a valid rest: fields and the robot's reason.
+# Observation entry values a robot drops, with a valid rest: fields and the robot's reason.
 BAD_OBSERVATIONS = {
     'non_finite': (dict(x=NAN), 'observation_non_finite'),
     'infinite': (dict(y=-INF), 'observation_non_finite'),
@@ -114,6 +125,7 @@ BAD_ENTRIES = {
 }
 LARGE_ARRAY = 1000  # entries of a very large array (one in LARGE_EVERY messages)
 LARGE_EVERY = 50
+LARGE_DIRTY_EVERY = 10  # of the observation sets given bad entries (write_dirty_inputs)
 # Messages per topic and step, at most: a burst within the receivers' transport buffers
 # (one larger is partly resent up to a heartbeat period, 3 s, later: after the run moved on).
 MAX_BATCH = 40
@@ -181,7 +193,6 @@ class InputFuzzer:
         self.builders = {'odom': self.odometry, 'observations': self.observations,
                          'fused': self.fused, 'estimates': self.estimates,
                          'status': self.status}
-        self.large_observations = self.plausible_observations(LARGE_ARRAY)
         self.large_entries = self.entries(LARGE_ARRAY)
         node.create_subscription(RobotStatus, f'/{robot}/status', self.on_status, STREAM_QOS)
 
@@ -269,19 +280,8 @@ class InputFuzzer:
         header = Header(stamp=stamp(t + FRESH_LEAD_S), frame_id=f'{self.robot}/base_link')
         msg = LandmarkObservationArray(header=header, robot_id=self.robot,
                                        step=self.step + STEP_LEAD)
-        kind = 'large' if self.large() else self.choice([
-            'content', 'content', 'wrong_robot', 'wrong_frame', 'stamp_back', 'step_repeated',
-            'stamp_future'])
-        if kind in ('content', 'large'):  # fresh stamp and step: only the content is bad
-            bad = self.choice(list(BAD_OBSERVATIONS))
-            fields, reason = BAD_OBSERVATIONS[bad]
-            observations = (list(self.large_observations) if kind == 'large'
-                            else self.plausible_observations(int(self.rng.integers(0, 6))))
-            observations.insert(int(self.rng.integers(len(observations) + 1)),
-                                LandmarkObservation(**{'landmark_id': 3, 'x': 1.0, 'y': 0.5,
-                                                       **fields}))
-            msg.observations = observations
-            return f'{kind}_{bad}', reason, msg
+        kind = self.choice(['wrong_robot', 'wrong_frame', 'stamp_back', 'step_repeated',
+                            'stamp_future'])
         msg.observations = self.plausible_observations(int(self.rng.integers(0, 4)))
         if kind == 'wrong_robot':  # (an empty robot_id means "this robot")
             msg.robot_id = self.choice(['robot2', 'intruder', 'landmark_broker'])
@@ -398,6 +398,62 @@ class InputFuzzer:
         reason = {'step_ahead': 'status_step_ahead', 'step_huge': 'status_step_ahead',
                   'wrong_robot': 'status_wrong_robot', 'step_behind': 'status_step_behind'}[kind]
         return kind, reason, msg
+
+
+def bad_observation(bad):
+    """An observation entry invalid in the way ``BAD_OBSERVATIONS[bad]`` says."""
+    return LandmarkObservation(**{'landmark_id': 3, 'x': 1.0, 'y': 0.5,
+                                  **BAD_OBSERVATIONS[bad][0]})
+
+
+def write_dirty_inputs(clean, out, robot, seed=0, every=2):
+    """Copy the inputs a replay feeds (odom, landmark_observations and ground_truth of every
+    robot, the true map) from the run ``clean`` into the bag ``out``, with bad entries added
+    at random places to every ``every``-th of ``robot``'s observation sets: one to three of
+    random kinds, or (every LARGE_DIRTY_EVERY-th of them) LARGE_ARRAY of one kind, the kinds
+    taken in turn. run.yaml and
+    scenario.yaml are copied too, so that a replay of ``out`` runs as one of ``clean``.
+
+    Returns
+    -------
+    dict
+        ``kinds``: the sets changed per kind (``content_<bad>``, ``large_<bad>``);
+        ``expected_rejections``: the entries added per reason the robot must count.
+    """
+    rng = np.random.default_rng(seed)
+    kinds, expected = collections.Counter(), collections.Counter()
+    inputs = re.compile(r'^/[^/]+/(odom|landmark_observations|ground_truth)$')
+    records = [(topic, msgtype, raw) for topic, msgtype, raw, _ in read_raw_messages(clean)
+               if topic == '/landmarks/ground_truth' or inputs.match(topic)]
+    topics = dict.fromkeys((topic, msgtype) for topic, msgtype, _ in records)
+    bad_kinds = list(BAD_OBSERVATIONS)
+    changed = 0
+    with BagWriter(out, [BagTopic(topic, msgtype, (
+            LATCHED_QOS if topic == '/landmarks/ground_truth' else VOLATILE_QOS,))
+            for topic, msgtype in topics], typestore=typestore_with_workspace_types()) as writer:
+        for index, (topic, msgtype, raw) in enumerate(records):
+            if topic == f'/{robot}/landmark_observations':
+                msg = deserialize_message(raw, LandmarkObservationArray)
+                if msg.step % every == 0:
+                    large = changed % LARGE_DIRTY_EVERY == LARGE_DIRTY_EVERY - 1
+                    changed += 1
+                    chosen = ([bad_kinds[(changed // LARGE_DIRTY_EVERY) % len(bad_kinds)]]
+                              * LARGE_ARRAY
+                              if large else [bad_kinds[int(i)] for i in
+                                             rng.integers(len(bad_kinds), size=rng.integers(1, 4))])
+                    entries = list(msg.observations)
+                    for bad in chosen:
+                        entries.insert(int(rng.integers(len(entries) + 1)), bad_observation(bad))
+                        expected[BAD_OBSERVATIONS[bad][1]] += 1
+                    msg.observations = entries
+                    kinds.update(f'{"large" if large else "content"}_{bad}'
+                                 for bad in set(chosen))
+                    raw = serialize_message(msg)
+            writer.write(topic, index + 1, raw)
+    for name in ('run.yaml', 'scenario.yaml'):
+        if (clean / name).is_file():
+            shutil.copyfile(clean / name, out / name)
+    return {'kinds': dict(kinds), 'expected_rejections': dict(expected)}
 
 
 def send_during_run(fuzzer, args):

@@ -1,14 +1,18 @@
-"""Bad input: 10,000 malformed messages on each node input, mixed into a run's valid ones.
+"""Bad input: 10,000 malformed messages on each node input, mixed into a run's valid ones,
+and bad entries in the run's own observation sets.
 
-paper_two_robots is run once cleanly and recorded. Its inputs are then replayed to fresh
+paper_two_robots is run once cleanly and recorded. Its inputs, with bad entries added to
+every other of robot1's observation sets (input_fuzzer.write_dirty_inputs; a robot drops
+such an entry and uses the rest of the set), are then replayed to fresh
 robots and a fresh broker (run_scenario --replay, same parameters and seeds) while
 input_fuzzer.py, another process, publishes 10,000 garbage messages on each of robot1's
 odom and landmark_observations, the fused map topic (both robots read it), the broker's
 estimates topic and robot1's status topic (the bag player's lockstep input), spread over
 the steps up to 400 of the 500 (robot1's status from when the player, the last node to
 start, is matched). The replay is synchronous and capped at RATE_HZ steps per second, so
-that the fuzzer has the time to build its messages whatever the machine's speed. Each garbage message is built to fail one check, so the test knows
-the reason its receiver must count. Garbage is rejected before it reaches the filter,
+that the fuzzer has the time to build its messages whatever the machine's speed. Each garbage message (and each bad entry) is built to fail one check, so the test knows
+the reason its receiver must count: once per message, or per entry for the entries dropped
+from an observation set. Garbage is rejected before it reaches the filter,
 without using its random numbers, so the estimates must equal the clean run's exactly
 (tolerance zero). The runs use UDP over loopback only (see loopback_udp_only).
 """
@@ -23,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from input_fuzzer import BAD_ENTRIES, BAD_OBSERVATIONS
+from input_fuzzer import BAD_ENTRIES, BAD_OBSERVATIONS, write_dirty_inputs
 from run_helpers import loopback_udp_only, map_rows, messages, pose_rows, run_scenario
 
 FUZZER = Path(__file__).resolve().parent / 'input_fuzzer.py'
@@ -46,13 +50,16 @@ LOG_STAMP = re.compile(r'^\[\w+\] \[(\d+\.\d+)\]')
 
 @pytest.fixture(scope='module')
 def runs(tmp_path_factory, module_ros_env):
-    """(clean run, fuzzed replay, the fuzzer's report: its batches, kinds sent, reasons)."""
+    """(clean run, fuzzed replay, the fuzzer's report: its batches, kinds sent, reasons, and
+    under 'dirty' the bad entries added to the replayed inputs)."""
     root = tmp_path_factory.mktemp('fuzz')
     env = loopback_udp_only(module_ros_env)
     bounds = root / 'bounds.yaml'
     bounds.write_text(yaml.safe_dump(BOUNDS))
     clean = run_scenario(env, root / 'clean', '--scenario', 'paper_two_robots',
                          '--seed', '5', '--robot-params', str(bounds), '--no-evaluate')
+    dirty_inputs = root / 'dirty_inputs'
+    dirty = write_dirty_inputs(clean, dirty_inputs, 'robot1', seed=1)
     matched, run_over = root / 'fuzzer_matched', root / 'run_over'
     errors = root / 'fuzzer_stderr.txt'  # (a file: the test reads no pipe during the run)
     fuzzer = subprocess.Popen([sys.executable, str(FUZZER), '--bag', str(clean),
@@ -66,7 +73,7 @@ def runs(tmp_path_factory, module_ros_env):
     hold = shlex.join(['sh', '-c', 'until [ -e "$0" ]; do sleep 0.05; done; exec "$@"',
                        str(matched)])
     try:
-        fuzzed = run_scenario(env, root / 'fuzzed', '--replay', str(clean),
+        fuzzed = run_scenario(env, root / 'fuzzed', '--replay', str(dirty_inputs),
                               '--rate-hz', str(RATE_HZ), '--node-prefix', f'feeder={hold}',
                               '--timeout-s', '300', '--no-evaluate')
         run_over.touch()
@@ -78,7 +85,7 @@ def runs(tmp_path_factory, module_ros_env):
     assert fuzzer.returncode == 0, output + errors.read_text()[-3000:]
     (report,) = [line for line in output.splitlines() if line.startswith('{')]
     (root / 'fuzzer_report.json').write_text(report)  # for a person looking at the runs
-    return clean, fuzzed, json.loads(report)
+    return clean, fuzzed, {**json.loads(report), 'dirty': dirty}
 
 
 def robot_statuses(run, robot):
@@ -122,7 +129,10 @@ def test_ten_thousand_garbage_messages_of_every_kind_on_each_input(runs):
     def bad_content(bad_values):
         return {f'{size}_{bad}' for bad in bad_values for size in ('content', 'large')}
     assert sent['observations'] == {'wrong_robot', 'wrong_frame', 'stamp_back', 'step_repeated',
-                                    'stamp_future'} | bad_content(BAD_OBSERVATIONS)
+                                    'stamp_future'}
+    # Bad entries of every kind in the replayed sets, alone or many in a very large set.
+    assert set(report['dirty']['kinds']) == bad_content(BAD_OBSERVATIONS)
+    assert sum(report['dirty']['expected_rejections'].values()) > 1000
     assert sent['fused'] == {'wrong_frame', 'step_back'} | bad_content(BAD_ENTRIES)
     assert sent['estimates'] == {'unknown_robot', 'no_robot', 'stamp_stale', 'stamp_future',
                                  'old_step', 'stamp_back', 'step_huge'}
@@ -185,8 +195,11 @@ def test_every_garbage_message_is_rejected_once_and_counted(runs):
     for topic, prefix in (('odom', 'odometry_'), ('fused', 'fused_')):
         assert_rejected_once({r: n for r, n in robot1.items() if r.startswith(prefix)},
                              expected(report, topic))
+    entries = report['dirty']['expected_rejections']
+    # Every bad entry dropped and counted once, by its reason, exactly: one entry each.
+    assert {r: n for r, n in robot1.items() if r in entries} == entries
     assert_rejected_once({r: n for r, n in robot1.items()
-                          if not r.startswith(('odometry_', 'fused_'))},
+                          if not r.startswith(('odometry_', 'fused_')) and r not in entries},
                          expected(report, 'observations'))
     assert_rejected_once(rejections(robot_statuses(fuzzed, 'robot2')[-1]),
                          expected(report, 'fused'))

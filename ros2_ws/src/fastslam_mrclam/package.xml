@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>fastslam_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>fastslam_bag</exec_depend>
   <exec_depend>fastslam_util</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

@@ -14,6 +14,8 @@ Writes OUT_BAG, a rosbag2 MCAP bag (zstd chunks), with per robot robotN (RobotN_
   /robotN/robot_observations      the same type: sightings of other robots, one array per
                                   measurement time, landmark_id = the seen robot's subject
   /landmarks/ground_truth         fastslam_msgs/LandmarkEstimateArray: the surveyed map (once)
+  /tf                             tf2_msgs/TFMessage: robotN/odom -> robotN/base_link of every
+                                  odometry message, as a robot's driver publishes it
 
 and OUT_BAG/run.yaml (scenario, robots, steps, step period, seed and the FastSLAM node
 parameters of --config, which `run_scenario --replay` applies). Conventions: see
@@ -39,6 +41,7 @@ PACKAGE = 'fastslam_mrclam'
 CONFIG_NAME = 'mrclam.yaml'
 MAP_FRAME = 'map'
 ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
+TF_TOPIC, TF_TYPE = '/tf', 'tf2_msgs/msg/TFMessage'
 TRUTH_TYPE = 'geometry_msgs/msg/PoseStamped'
 OBSERVATIONS_TYPE = 'fastslam_msgs/msg/LandmarkObservationArray'
 MAP_TYPE = 'fastslam_msgs/msg/LandmarkEstimateArray'
@@ -117,6 +120,9 @@ class MessageFactory:
         self.ObservationArray = types[OBSERVATIONS_TYPE]
         self.Estimate = types['fastslam_msgs/msg/LandmarkEstimate']
         self.EstimateArray = types[MAP_TYPE]
+        self.TransformStamped = types['geometry_msgs/msg/TransformStamped']
+        self.Transform = types['geometry_msgs/msg/Transform']
+        self.TFMessage = types[TF_TYPE]
         self._zeros36 = np.zeros(36)
 
     def header(self, stamp_ns, frame_id):
@@ -139,6 +145,17 @@ class MessageFactory:
                                  angular=self.Vector3(x=0.0, y=0.0, z=float(velocity[1]))),
                 covariance=self._zeros36))
         return self.typestore.serialize_cdr(msg, ODOMETRY_TYPE)
+
+    def odometry_transform(self, robot, stamp_ns, pose):
+        """``robot/odom -> robot/base_link`` of an odometry pose, as a TFMessage."""
+        x, y, yaw = pose
+        transform = self.TransformStamped(
+            header=self.header(stamp_ns, f'{robot}/odom'), child_frame_id=f'{robot}/base_link',
+            transform=self.Transform(
+                translation=self.Vector3(x=float(x), y=float(y), z=0.0),
+                rotation=self.Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw),
+                                         w=math.cos(0.5 * yaw))))
+        return self.typestore.serialize_cdr(self.TFMessage(transforms=[transform]), TF_TYPE)
 
     def ground_truth(self, stamp_ns, pose):
         msg = self.PoseStamped(header=self.header(stamp_ns, MAP_FRAME), pose=self.pose(*pose))
@@ -164,7 +181,8 @@ class MessageFactory:
 
 
 def bag_topics(robots):
-    topics = [BagTopic(TRUE_MAP_TOPIC, MAP_TYPE, (LATCHED_QOS,))]
+    topics = [BagTopic(TRUE_MAP_TOPIC, MAP_TYPE, (LATCHED_QOS,)),
+              BagTopic(TF_TOPIC, TF_TYPE, (VOLATILE_QOS,))]
     for robot in robots:
         topics += [BagTopic(f'/{robot}/odom', ODOMETRY_TYPE, (VOLATILE_QOS,)),
                    BagTopic(f'/{robot}/ground_truth', TRUTH_TYPE, (VOLATILE_QOS,)),
@@ -184,6 +202,9 @@ def _message_sources(conversion, factory):
             return factory.odometry(name, robot.odometry_ns[i], robot.odometry_poses[i],
                                     robot.odometry_velocities[i])
 
+        def odometry_transform(i, name=name, robot=robot):
+            return factory.odometry_transform(name, robot.odometry_ns[i], robot.odometry_poses[i])
+
         def truth(i, robot=robot):
             return factory.ground_truth(robot.ground_truth_ns[i], robot.ground_truth[i])
 
@@ -194,6 +215,7 @@ def _message_sources(conversion, factory):
             return factory.observations(name, sets.stamps_ns[i], sets.steps[i], *sets.entries(i))
 
         sources += [(f'/{name}/odom', robot.odometry_ns, odometry),
+                    (TF_TOPIC, robot.odometry_ns, odometry_transform),
                     (f'/{name}/ground_truth', robot.ground_truth_ns, truth),
                     (f'/{name}/landmark_observations', robot.landmark_observations.stamps_ns,
                      observations),

@@ -65,7 +65,21 @@ def test_topics_and_counts(bag):
         '/robot1/ground_truth': 5, '/robot2/ground_truth': 4,
         '/robot1/landmark_observations': 3, '/robot2/landmark_observations': 3,
         '/robot1/robot_observations': 1, '/robot2/robot_observations': 0,
+        '/tf': 5 + 3 + 6,  # a transform per odometry message
     }
+
+
+def test_every_odometry_message_has_its_transform_on_tf(bag):
+    _, messages = bag
+    transforms = [t for _, msg in messages['/tf'] for t in msg.transforms]
+    for robot in ('robot1', 'robot2'):
+        odometry = [msg for _, msg in messages[f'/{robot}/odom']]
+        mine = [t for t in transforms if t.header.frame_id == f'{robot}/odom']
+        assert {t.child_frame_id for t in mine} == {f'{robot}/base_link'}
+        assert [(stamp_ns(t), t.transform.translation.x, t.transform.translation.y,
+                 t.transform.rotation.z, t.transform.rotation.w) for t in mine] == [
+            (stamp_ns(m), m.pose.pose.position.x, m.pose.pose.position.y,
+             m.pose.pose.orientation.z, m.pose.pose.orientation.w) for m in odometry]
 
 
 def test_log_times_are_the_stamps_in_order(bag):

@@ -1,5 +1,6 @@
-# Health and progress of one robot's FastSLAM node. In synchronous runs the simulator advances
-# to step k + 1 only after every robot reported step k here.
+# Progress of one robot's FastSLAM node: its report that it finished a step. In synchronous runs
+# the simulator (or bag player) advances to step k + 1 only after every robot reported step k
+# here (the lockstep handshake). Health for monitors is on /diagnostics.
 
 std_msgs/Header header
 string robot_id
@@ -15,4 +16,5 @@ uint64 broker_wait_timeouts        # steps that went on without fused estimates 
 float64 fusion_round_trip_ms       # wall time from sending this step's estimates to applying the
                                    # broker's answer; 0 when the step did not wait for the broker
 string[] rejected_reasons          # kind of rejected input, e.g. "observation_non_finite"
-uint64[] rejected_counts           # how many inputs of the matching kind were rejected since start
+uint64[] rejected_counts           # how many inputs of the matching kind were rejected since start:
+                                   # messages, or single entries dropped from observation sets

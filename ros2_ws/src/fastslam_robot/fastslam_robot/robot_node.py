@@ -23,7 +23,7 @@ from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, R
 from fastslam_util.diagnostics import DiagnosticsPublisher, Health, counts_text
 from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
 from fastslam_util.parameters import declare_parameters, descriptor
-from fastslam_util.qos import reliable_keep_last
+from fastslam_util.qos import LATEST_QOS, publish_latest, reliable_keep_last
 from fastslam_util.tf import TF_TOPIC, odometry_correction, tf_message, tf_qos, transform_message
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry, Path
@@ -45,10 +45,9 @@ TF_QOS = tf_qos(1000)
 # Inputs as read: a reader's KEEP_LAST history drops its oldest sample when the node falls
 # behind by more, so it is deep (a flood of bad input must not push valid input out).
 INPUT_QOS = reliable_keep_last(10000)
-# Latest state (the map, the path, the markers): transient local with the latest sample
-# only, so that a viewer or recorder that joins late gets the current state, not the run's
-# first steps.
-LATEST_QOS = reliable_keep_last(1, DurabilityPolicy.TRANSIENT_LOCAL)
+# Latest state (the map, the path, the markers): LATEST_QOS, transient local with the latest
+# sample only, so that a viewer that joins late gets the current state, not the run's first
+# steps (with a recorder, each is held until acknowledged: fastslam_util.qos.publish_latest).
 # The broker's fused map as read: transient local (a restarted robot gets the current map
 # at once), deep as the inputs.
 FUSED_INPUT_QOS = reliable_keep_last(10000, DurabilityPolicy.TRANSIENT_LOCAL)
@@ -470,17 +469,18 @@ class FastSlamNode(Node):
         if 0 < self.path_max_poses < len(self.path.poses):
             del self.path.poses[0]
         estimates = self.slam.landmark_estimates()
-        self.map_pub.publish(conversions.landmark_estimates_message(
-            estimates, header, self.robot_id, step, (self.robot_id,)))
+        hold = self.required_output_subscribers > 0
+        publish_latest(self.map_pub, conversions.landmark_estimates_message(
+            estimates, header, self.robot_id, step, (self.robot_id,)), hold)
         if self.estimates_pub is not None:
             self.estimates_pub.publish(conversions.landmark_estimates_message(
                 self.slam.landmark_estimates(observed), header, self.robot_id, step,
                 (self.robot_id,)))
             self.estimates_sent_at = time.monotonic()
         if self.steps_processed % self.visualization_every == 0:
-            self.path_pub.publish(self.path)
+            publish_latest(self.path_pub, self.path, hold)
             self.particles_pub.publish(conversions.particle_cloud_message(self.slam.poses, header))
-            self.markers_pub.publish(conversions.landmark_markers(estimates, header))
+            publish_latest(self.markers_pub, conversions.landmark_markers(estimates, header), hold)
 
     def publish_status(self):
         result = self.last_result

@@ -9,7 +9,13 @@ acknowledged samples, so a depth costs memory only while a reader lags; transien
 ones keep ``depth`` samples for late joiners. The depths each node chose, and what
 shorter ones lost, are in docs/nodes.md.
 """
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: Longest wait [s] of a latest-state writer for its subscribers to acknowledge the sample
+#: it is about to replace (publish_latest): longer than Fast DDS's heartbeat period (3 s),
+#: after which a reader that missed the sample asks for it again.
+LATEST_STATE_HOLD_S = 4.0
 
 
 def reliable_keep_last(depth, durability=DurabilityPolicy.VOLATILE):
@@ -26,3 +32,20 @@ def reliable_keep_all(durability=DurabilityPolicy.VOLATILE):
 
 #: Latest state sent once (the true map, the recorder's readiness): a late joiner gets it.
 LATCHED_QOS = reliable_keep_last(1, DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: Latest state, sent every step or so (a map, a path): transient local with the latest
+#: sample only, so that a late joiner gets the current state and nothing older.
+LATEST_QOS = reliable_keep_last(1, DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def publish_latest(publisher, message, hold=False):
+    """Publish on a latest-state (depth 1) writer.
+
+    A depth-1 writer replaces its sample at once, acknowledged or not: a reader that lost it
+    (a loaded recorder) would never get it. With ``hold`` (a run whose recorder must see
+    every step), the writer first waits, up to LATEST_STATE_HOLD_S, until every subscriber
+    acknowledged the sample it replaces; that is at once unless a reader lags.
+    """
+    if hold:
+        publisher.wait_for_all_acked(Duration(seconds=LATEST_STATE_HOLD_S))
+    publisher.publish(message)

@@ -19,10 +19,9 @@ from fastslam_util.diagnostics import DiagnosticsPublisher, Health, counts_text
 from fastslam_util.errors import ConfigError
 from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
 from fastslam_util.parameters import StringList, declare_parameters, descriptor
-from fastslam_util.qos import reliable_keep_last
+from fastslam_util.qos import LATEST_QOS, publish_latest, reliable_keep_last
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy
 from std_msgs.msg import Header
 
 from . import conversions
@@ -33,9 +32,9 @@ STREAM_QOS = reliable_keep_last(1000)
 # The robots' reports as read: deep, so that a flood of bad reports cannot push valid ones
 # out of the reader's history while the node is behind.
 INPUT_QOS = reliable_keep_last(10000)
-# The fused map, sent every step: latest state, so transient local with the latest map only
-# (a robot that restarts, a viewer that joins late get the current map, not the first).
-LATEST_QOS = reliable_keep_last(1, DurabilityPolicy.TRANSIENT_LOCAL)
+# The fused map, sent every step, is latest state: LATEST_QOS, transient local with the latest
+# map only (a robot that restarts, a viewer that joins late get the current map, not the
+# first; with a recorder, each is held until acknowledged: fastslam_util.qos.publish_latest).
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
 FUSED_TOPIC = '/fleet/fused_landmarks'
 # Health (/diagnostics): WARN from this many steps reported but not fused, ERROR from
@@ -207,8 +206,9 @@ class LandmarkBrokerNode(Node):
     # ---------------------------------------------------------------- outputs
     def publish_fused(self, step, stamp):
         fused = self.broker.fuse(self.now_s())
-        self.fused_pub.publish(conversions.fused_map_message(
-            fused, Header(frame_id=self.map_frame, stamp=stamp), self.get_name(), step))
+        publish_latest(self.fused_pub, conversions.fused_map_message(
+            fused, Header(frame_id=self.map_frame, stamp=stamp), self.get_name(), step),
+            hold=self.required_output_subscribers > 0)
         if self.waiting_since is not None and (self.fused_step is None or step > self.fused_step):
             self.round_trip_ms = 1e3 * (time.monotonic() - self.waiting_since)
         self.fused_step, self.fused_stamp, self.changed = step, stamp, False
