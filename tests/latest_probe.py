@@ -1,7 +1,7 @@
 """A separate process that subscribes late and reports what it got, as JSON (a test helper).
 
-    python latest_probe.py --seconds 3 /fleet/fused_landmarks /robot1/landmarks /robot1/path \
-        /diagnostics
+    python latest_probe.py --seconds 3 [--until-file FILE] /fleet/fused_landmarks \
+        /robot1/landmarks /robot1/path /diagnostics
 
 Subscribes as a viewer would (reliable, transient local for all but /diagnostics, depth
 1000) and prints, per topic, what each message received says: a LandmarkEstimateArray's
@@ -10,6 +10,7 @@ step and size, a Path's pose count, a DiagnosticArray's (name, level, message) s
 import argparse
 import json
 import time
+import pathlib
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -32,6 +33,8 @@ def summary(message):
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument('--seconds', type=float, default=3.0)
+    parser.add_argument('--until-file', type=pathlib.Path,
+                        help='stop (before --seconds) once this file exists')
     parser.add_argument('topics', nargs='+')
     args = parser.parse_args()
     rclpy.init()
@@ -47,7 +50,7 @@ def main():
         node.create_subscription(message_type, topic,
                                  lambda m, t=topic: received[t].append(summary(m)), qos)
     deadline = time.monotonic() + args.seconds
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not (args.until_file and args.until_file.exists()):
         rclpy.spin_once(node, timeout_sec=0.05)
     print(json.dumps(received), flush=True)
     node.destroy_node()

@@ -131,8 +131,10 @@ def start(nodes, name, package, executable_name, parameters, namespace=None):
     return nodes.start(name, argv)
 
 
-def probe(nodes, name, seconds, *topics):
-    return nodes.start(name, [sys.executable, str(PROBE), '--seconds', str(seconds), *topics])
+def probe(nodes, name, seconds, *topics, until_file=None):
+    until = ['--until-file', str(until_file)] if until_file else []
+    return nodes.start(name, [sys.executable, str(PROBE), '--seconds', str(seconds), *until,
+                              *topics])
 
 
 def probe_result(nodes, process):
@@ -159,11 +161,13 @@ def test_a_late_joiner_gets_the_latest_state(nodes, tmp_path):
     latest-state topic, of the last step; and a robot that drops far readings reports them
     (per entry, by reason) in its status and on /diagnostics."""
     scenario = short_scenario(tmp_path)
-    during = probe(nodes, 'during', 25, '/diagnostics')
+    run_over = tmp_path / 'run_over'
+    during = probe(nodes, 'during', TIMEOUT_S, '/diagnostics', until_file=run_over)
     simulator = start_fleet(nodes, scenario, robot_parameters={
         'robot1': {'max_observation_range_m': 2.0}})  # the sensor sees 4 m
     assert simulator.wait(TIMEOUT_S) == 0, nodes.output(simulator)
-    time.sleep(1.0)
+    time.sleep(2.5)  # two more reports of the robots' health
+    run_over.touch()
     late = probe(nodes, 'late', 3, '/fleet/fused_landmarks', '/robot1/landmarks',
                  '/robot2/landmarks', '/robot1/path')
     got = probe_result(nodes, late)

@@ -96,10 +96,11 @@ def test_a_package_s_tests_use_only_it_and_what_it_depends_on(package):
 
 
 def test_robot_broker_and_simulator_share_no_code_but_the_plumbing():
-    """Models stay apart: a shared bug could not cancel itself out."""
+    """Models stay apart: a shared bug could not cancel itself out (interfaces and the
+    plumbing are shared)."""
     for package in ('fastslam_robot', 'landmark_broker', 'fastslam_sim'):
         used = imported_workspace_packages(sources(package)) - {package}
-        assert used <= {'fastslam_msgs', 'fastslam_util'}, (package, used)
+        assert used <= {'fastslam_msgs', 'tf2_msgs', 'fastslam_util'}, (package, used)
 
 
 def test_the_shared_rules_import_without_ros():

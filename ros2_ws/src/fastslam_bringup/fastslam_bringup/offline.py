@@ -96,7 +96,7 @@ def run_pipeline(robots, steps, true_map, strategy='covariance_intersection'):
                 tracks[name].add(stamp, pose)
             for control in tracks[name].controls_until(robot_step.stamp_s):
                 slam.predict(control)
-            slam.update(robot_step.observations)
+            dropped = slam.update(robot_step.observations).dropped  # as the node, per entry
             slam.resample_if_needed()
             stamp_ns = round(robot_step.stamp_s * 1e9)
             records.add_truth(name, stamp_ns, robot_step.true_pose)
@@ -106,7 +106,8 @@ def run_pipeline(robots, steps, true_map, strategy='covariance_intersection'):
                             estimates.covariances)
             records.add_observations(name, step, stamp_ns, robot_step.observations.ids)
             if broker is not None:
-                observed = slam.landmark_estimates(np.unique(robot_step.observations.ids))
+                observed = slam.landmark_estimates(np.unique(np.delete(
+                    robot_step.observations.ids, [d.index for d in dropped])))
                 broker.receive(name, step, robot_step.stamp_s, robot_step.stamp_s, observed.ids,
                                observed.means, observed.covariances,
                                observed.observation_counts)

@@ -93,4 +93,6 @@ def read_bag(bag):
 
 
 def stamp_ns(msg):
-    return stamp_to_nanoseconds(msg.header.stamp)
+    """A message's stamp [ns]; a TFMessage's is its first transform's."""
+    header = msg.transforms[0].header if hasattr(msg, 'transforms') else msg.header
+    return stamp_to_nanoseconds(header.stamp)
