@@ -4,7 +4,6 @@ the published pose (a simulated run and its replay); every robot and the broker 
 state, not the run's first step."""
 import json
 import math
-import subprocess
 import sys
 import time
 from pathlib import Path
