@@ -16,13 +16,13 @@ SRC = REPO / 'ros2_ws' / 'src'
 INSTALL = REPO / 'ros2_ws' / 'install'
 # Each package may use only those of a lower layer (README, Layout).
 LAYERS = {
-    'fastslam_msgs': 0,
+    'fastslam_msgs': 0, 'tf2_msgs': 0,
     'fastslam_util': 1,
     'fastslam_robot': 2, 'landmark_broker': 2, 'fastslam_sim': 2, 'fastslam_bag': 2,
     'fastslam_mrclam': 3,
     'fastslam_bringup': 4,
 }
-PYTHON_PACKAGES = sorted(name for name in LAYERS if name != 'fastslam_msgs')
+PYTHON_PACKAGES = sorted(name for name in LAYERS if name not in ('fastslam_msgs', 'tf2_msgs'))
 LIBRARY_PACKAGES = {'fastslam_util'}  # shared plumbing: no executables of its own
 
 
@@ -88,10 +88,11 @@ def test_a_package_s_tests_use_only_it_and_what_it_depends_on(package):
 
 
 def test_robot_broker_and_simulator_share_no_code_but_the_plumbing():
-    """Models stay apart: a shared bug could not cancel itself out."""
+    """Models stay apart: a shared bug could not cancel itself out (interfaces and the
+    plumbing are shared)."""
     for package in ('fastslam_robot', 'landmark_broker', 'fastslam_sim'):
         used = imported_workspace_packages(sources(package)) - {package}
-        assert used <= {'fastslam_msgs', 'fastslam_util'}, (package, used)
+        assert used <= {'fastslam_msgs', 'tf2_msgs', 'fastslam_util'}, (package, used)
 
 
 def test_the_shared_rules_import_without_ros():

@@ -65,7 +65,7 @@ def nodes_for(context):
         seed = int(seed) if seed else (scenario.seed if scenario else 0)
         run_name = bag.name + '_replay'
         feeder = ('fastslam_bag', 'bag_player', [])
-        feeder_parameters.update(bag=str(bag), robots=','.join(robots))
+        feeder_parameters.update(bag=str(bag), robots=list(robots))
     else:
         chosen = argument(context, 'scenario')
         path = chosen if chosen.endswith(('.yaml', '.yml')) else shipped_scenario_path(chosen)
@@ -101,7 +101,7 @@ def nodes_for(context):
             package='landmark_broker', executable='landmark_broker', output='screen',
             parameters=[share('landmark_broker', 'config', 'landmark_broker.yaml'), {
                 'strategy': strategy, 'synchronous': synchronous,
-                'allowed_robots': ','.join(robots), 'use_sim_time': True, **waits}]))
+                'allowed_robots': list(robots), 'use_sim_time': True, **waits}]))
     for index, robot in enumerate(robots):
         nodes.append(Node(
             package='fastslam_robot', executable='fastslam_node', name='fastslam',
