@@ -1,6 +1,8 @@
 # Every target first runs the idempotent set-up (.venv, ROS 2 Jazzy, colcon build):
 # on a fresh machine `make demo` or `make test` is the only command needed.
 SHELL := /bin/bash
+# exec: the command replaces the shell, so a signal to make (which passes SIGTERM on to its
+# child) reaches the runner itself, which stops the run and keeps it.
 ENV := source ./setup_env.bash &&
 BRINGUP := ros2_ws/install/fastslam_bringup/lib/fastslam_bringup
 MRCLAM := ros2_ws/install/fastslam_mrclam/lib/fastslam_mrclam
@@ -13,20 +15,21 @@ setup:
 
 # The report's two-robot experiment, recorded into bags/demo, evaluated.
 demo: setup
-	@$(ENV) $(BRINGUP)/run_scenario --scenario paper_two_robots --out bags/demo --overwrite $(ARGS)
+	@$(ENV) exec $(BRINGUP)/run_scenario --scenario paper_two_robots --out bags/demo --overwrite $(ARGS)
 
 # Any run: make run ARGS="--scenario four_robots --fusion mean --out bags/four"
 run: setup
-	@$(ENV) $(BRINGUP)/run_scenario $(ARGS)
+	@$(ENV) exec $(BRINGUP)/run_scenario $(ARGS)
 
 # The sweep of particle counts, fusion strategies and seeds: make experiment ARGS="--seeds 1,2"
 experiment: setup
-	@$(ENV) $(BRINGUP)/run_experiment --out bags/experiment $(ARGS)
+	@$(ENV) exec $(BRINGUP)/run_experiment --out bags/experiment $(ARGS)
 
-# Import an MRCLAM dataset folder: make mrclam DATA=path/MRCLAM_Dataset7 OUT=bags/mrclam7
+# Import an MRCLAM dataset folder: make mrclam DATA=path/MRCLAM_Dataset7 [OUT=bags/mrclam7]
+# (OUT defaults to bags/<dataset folder>; DATA=<folder of datasets> names those inside)
 mrclam: setup
-	@test -n "$(DATA)" -a -n "$(OUT)" || { echo 'usage: make mrclam DATA=<dataset folder> OUT=<bag folder>'; exit 2; }
-	@$(ENV) $(MRCLAM)/import_mrclam $(DATA) $(OUT) $(ARGS)
+	@test -n "$(DATA)" || { echo 'usage: make mrclam DATA=<dataset folder> [OUT=<bag folder>]'; exit 2; }
+	@$(ENV) exec $(MRCLAM)/import_mrclam "$(DATA)" "$(or $(OUT),bags/$(notdir $(patsubst %/,%,$(DATA))))" $(ARGS)
 
 test: setup
 	@$(ENV) python -m pytest $(ARGS)

@@ -13,6 +13,7 @@
   <exec_depend>fastslam_msgs</exec_depend>
   <exec_depend>fastslam_util</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <!-- rosbags, mcap and zstandard (bags) come from PyPI: requirements/project.txt -->
 
   <test_depend>python3-pytest</test_depend>

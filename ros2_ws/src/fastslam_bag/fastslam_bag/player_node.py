@@ -5,87 +5,38 @@
 Publishes, from the bag, what the simulator (or a data importer) published: each robot's
 odom, landmark_observations and ground_truth, the true map and /clock. The messages are
 republished byte for byte, grouped into steps: step k is everything stamped up to the
-observations of step k. Synchronous mode publishes step k + 1 once every robot reported
-step k, like the simulator, so a replay with the same parameters reproduces a run exactly.
+observations of step k (fastslam_bag.replay). Synchronous mode publishes step k + 1 once
+every robot reported step k, like the simulator, so a replay with the same parameters
+reproduces a run exactly. ``start_step`` or ``start_time_s`` replays from a later step,
+each robot's last odometry and ground truth before it first; the feeder's ``max_steps``
+bounds how many steps are replayed.
+
+The bag is indexed (stamps read from the raw bytes), not decoded, before the start-up
+wait begins: ``startup_timeout_s`` counts only the wait for the other nodes, and a long
+load logs its progress.
 """
 import sys
+import time
+from pathlib import Path
 
 from rosgraph_msgs.msg import Clock
 
-from fastslam_util.conversions import seconds_to_stamp, stamp_to_seconds
+from fastslam_util.conversions import seconds_to_stamp
 from fastslam_util.input_feeder import InputFeeder, run_feeder
 from fastslam_util.parameters import descriptor
 
-from .bag_io import BagError, read_raw_messages
+from .bag_io import BagError
+from .replay import INPUTS, LoadProgress, ReplaySteps
 
 PLAYER_PARAMETERS = [
     ('bag', '', descriptor('Bag folder (rosbag2, MCAP) to replay')),
     ('robots', '', descriptor('Comma-separated robots to replay; empty: all in the bag')),
+    ('start_step', 0, descriptor('Replay from the bag\'s first step numbered at least this',
+                                 integer_range=(0, 2**62))),
+    ('start_time_s', 0.0, descriptor(
+        'Replay from the first step ending at least this long [s] after the bag\'s first step '
+        'ends', float_range=(0.0, 1e9))),
 ]
-INPUTS = ('odom', 'landmark_observations', 'ground_truth')  # per robot, in publishing order
-OBSERVATIONS_TYPE = 'fastslam_msgs/msg/LandmarkObservationArray'
-
-
-class ReplaySteps:
-    """A bag's input messages for some robots, grouped into the steps of the run.
-
-    Attributes
-    ----------
-    robots : list of str
-    truth_map : bytes or None
-        Raw ``/landmarks/ground_truth`` message.
-    steps : list of (step index, stamp [s], list of (robot, input, raw bytes))
-        Step k holds every robot input stamped up to its observations of step k, in
-        stamp order (odometry before truth before observations at equal stamps); the last
-        step also holds the inputs stamped after it (the tail of a dataset's odometry).
-    step_period_s : float
-        Median time between steps (for free-running replay at the data's own rate).
-    """
-
-    def __init__(self, bag, robots=None):
-        inputs = []  # (stamp, order, robot, input, raw, step or None)
-        self.truth_map = None
-        found = set()
-        for topic, msgtype, raw, message in read_raw_messages(bag, decode=lambda topic: (
-                topic.count('/') == 2 and topic.rsplit('/', 1)[1] in INPUTS)):
-            if topic == '/landmarks/ground_truth':
-                self.truth_map = raw
-                continue
-            parts = topic.split('/')
-            if len(parts) != 3 or parts[2] not in INPUTS or message is None:
-                continue
-            robot, kind = parts[1], parts[2]
-            found.add(robot)
-            if robots and robot not in robots:
-                continue
-            step = message.step if msgtype == OBSERVATIONS_TYPE else None
-            inputs.append((stamp_to_seconds(message.header.stamp), INPUTS.index(kind), robot, kind, raw, step))
-        self.robots = list(robots) if robots else sorted(found)
-        missing = sorted(set(self.robots) - found)
-        if missing:
-            raise BagError(bag, f'no inputs of {", ".join(missing)} '
-                                f'(robots in the bag: {", ".join(sorted(found)) or "none"})')
-        inputs.sort(key=lambda entry: entry[:2])
-        self.steps = []
-        # A step ends when every robot has published its observations of that step.
-        step_stamps = {}
-        for stamp, _, _, _, _, step in inputs:
-            if step is not None:
-                step_stamps[step] = max(stamp, step_stamps.get(step, stamp))
-        position = 0
-        for step, end in sorted(step_stamps.items()):
-            group = []
-            while position < len(inputs) and inputs[position][0] <= end:
-                _, _, robot, kind, raw, _ = inputs[position]
-                group.append((robot, kind, raw))
-                position += 1
-            self.steps.append((step, end, group))
-        if self.steps:
-            self.steps[-1][2].extend((robot, kind, raw) for _, _, robot, kind, raw, _
-                                     in inputs[position:])
-        stamps = sorted(step_stamps.values())
-        gaps = sorted(b - a for a, b in zip(stamps, stamps[1:])) or [1.0]
-        self.step_period_s = gaps[len(gaps) // 2] or 1.0
 
 
 class BagPlayerNode(InputFeeder):
@@ -97,21 +48,34 @@ class BagPlayerNode(InputFeeder):
         if not bag:
             raise ValueError('parameter bag is required')
         selection = [r.strip() for r in self.value('robots').split(',') if r.strip()]
-        self.replay = ReplaySteps(bag, selection)
-        self.setup_feeder(self.replay.robots, self.replay.step_period_s, len(self.replay.steps))
-        self.get_logger().info(f'replaying {bag}: {len(self.replay.robots)} robot(s), '
-                               f'{len(self.replay.steps)} steps, {self.mode}')
+        size_mb = sum(path.stat().st_size for path in Path(bag).glob('*.mcap')) / 1e6 \
+            if Path(bag).is_dir() else 0.0
+        logger = self.get_logger()
+        logger.info(f'progress: loading bag {bag} ({size_mb:.0f} MB)')
+        started = time.monotonic()
+        self.replay = ReplaySteps(
+            bag, selection, start_step=self.value('start_step'),
+            start_time_s=self.value('start_time_s'),
+            progress=LoadProgress(lambda text: logger.info(f'progress: loading bag: {text}')))
+        logger.info(f'progress: bag loaded in {time.monotonic() - started:.1f} s: '
+                    f'{self.replay.message_count} input messages')
+        self.setup_feeder(self.replay.robots, self.replay.step_period_s, len(self.replay))
+        start = (f' from step {self.replay.step_ids[0]}' if self.replay.first_step_index
+                 and len(self.replay) else '')
+        logger.info(f'replaying {bag}: {len(self.replay.robots)} robot(s), '
+                    f'{self.total_steps} of its {self.replay.bag_steps} steps{start}, '
+                    f'{self.mode}')
 
     def publish_start(self):
         if self.replay.truth_map is not None:
             self.map_pub.publish(self.replay.truth_map)
 
     def publish_next_step(self):
-        step, stamp, group = self.replay.steps[self.steps_published]
-        self.clock_pub.publish(Clock(clock=seconds_to_stamp(stamp)))
-        for robot, kind, raw in group:
+        k = self.steps_published
+        self.clock_pub.publish(Clock(clock=seconds_to_stamp(float(self.replay.step_stamps_s[k]))))
+        for robot, kind, raw in self.replay.group(k):
             self.pubs[robot][INPUTS.index(kind)].publish(raw)
-        return step
+        return int(self.replay.step_ids[k])
 
 
 def main(args=None):

@@ -22,7 +22,7 @@ SERIES_FILE = 'series.npz'
 FIGURES_DIR = 'figures'
 
 
-def evaluate(run_dir, bag_path=None):
+def evaluate(run_dir, bag_path=None, progress=None):
     """Evaluate the run in ``run_dir`` and write its files.
 
     Parameters
@@ -30,6 +30,8 @@ def evaluate(run_dir, bag_path=None):
     run_dir : str or pathlib.Path
     bag_path : str or pathlib.Path, optional
         The bag (directory or .mcap file); default ``run_dir``.
+    progress : callable, optional
+        ``progress(text)``: what it is doing, at least every few seconds.
 
     Returns
     -------
@@ -43,13 +45,31 @@ def evaluate(run_dir, bag_path=None):
     """
     run_dir = Path(run_dir)
     bag_path = run_dir if bag_path is None else Path(bag_path)
+    say = progress or (lambda text: None)
     metadata = evaluation.load_run_metadata(run_dir)
-    series = evaluation.read_run(bag_path)
+    say(f'reading {bag_path}')
+    series = evaluation.read_run(bag_path, progress=say)
     summary = evaluation.summarize(series, metadata, bag_path)
     evaluation.write_summary(summary, run_dir / SUMMARY_FILE)
     evaluation.save_series(series, run_dir / SERIES_FILE)
-    figures.write_run_figures(series, run_dir / FIGURES_DIR)
+    say(f'{SUMMARY_FILE} and {SERIES_FILE} written; drawing the figures')
+    written = figures.write_run_figures(series, run_dir / FIGURES_DIR,
+                                        title=run_title(metadata, run_dir), progress=say)
+    say(f'{len(written)} figures in {run_dir / FIGURES_DIR}')
     return summary
+
+
+def run_title(metadata, run_dir):
+    """The run's name for figure titles: folder, scenario, fusion, particles, seed."""
+    parts = [Path(run_dir).resolve().name]
+    if metadata.get('scenario') and metadata['scenario'] != parts[0]:
+        parts.append(str(metadata['scenario']))
+    for key, label in (('fusion', 'fusion'), ('particles', 'particles'), ('seed', 'seed')):
+        if metadata.get(key) is not None:
+            parts.append(f'{label} {metadata[key]}')
+    if metadata.get('status') == 'interrupted':
+        parts.append(f'interrupted after {metadata.get("steps")} steps')
+    return ', '.join(parts)
 
 
 def main(argv=None):

@@ -31,7 +31,9 @@ Summary (``summary.json``; ``null`` wherever a value is undefined, never NaN)
 ------------------------------------------------------------------------------
 Run metadata, copied from ``run.yaml`` when present (else null): ``scenario``, ``seed``,
 ``particles``, ``fusion``, ``fusion_mode``, ``mode``, ``replay_of``, ``wall_s`` [s] (whole
-run) and ``stepping_s`` [s] (stepping only, without start-up).
+run), ``stepping_s`` [s] (stepping only, without start-up), ``status`` (``complete``, or
+``interrupted``: stopped early, the steps that ran evaluated) and ``start_step`` (a replay
+from a later step).
 
 ``steps``
     ``steps`` of run.yaml, else the number of steps evaluated (last matched step + 1).
@@ -65,6 +67,7 @@ run) and ``stepping_s`` [s] (stepping only, without start-up).
 import json
 import math
 import re
+import time
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
@@ -81,7 +84,7 @@ POSE_COVARIANCE_INDICES = [0, 1, 5]  # x, y, yaw rows/columns of the 6x6 pose co
 # Largest gap [s] between two ground-truth samples to interpolate a true pose between them.
 MAX_TRUTH_GAP_S = 0.5
 RUN_METADATA_KEYS = ('scenario', 'seed', 'particles', 'fusion', 'fusion_mode', 'mode',
-                     'replay_of', 'steps', 'wall_s', 'stepping_s')
+                     'replay_of', 'steps', 'wall_s', 'stepping_s', 'status', 'start_step')
 TRUE_MAP_TOPIC = '/landmarks/ground_truth'
 # Per-robot topics read for the metrics, by topic suffix, and the type each must have.
 ROBOT_TOPIC_TYPES = {
@@ -475,13 +478,18 @@ class RunRecords:
                          bag_duration_s=bag_duration_s)
 
 
-def read_run(bag_path):
+PROGRESS_PERIOD_S = 2.0
+
+
+def read_run(bag_path, progress=None):
     """Read a run's bag into a :class:`RunSeries`.
 
     Parameters
     ----------
     bag_path : str or pathlib.Path
         rosbag2 directory (metadata.yaml + .mcap) or a single .mcap file.
+    progress : callable, optional
+        ``progress(text)`` every ``PROGRESS_PERIOD_S`` while the bag is read.
 
     Returns
     -------
@@ -496,10 +504,17 @@ def read_run(bag_path):
     log_times = []
     true_map = None
     records = RunRecords()
-    counts, messages = _read_bag(
-        bag_path, lambda topic: topic == TRUE_MAP_TOPIC or ROBOT_TOPIC.match(topic) is not None)
+    wanted = (lambda topic: topic == TRUE_MAP_TOPIC or ROBOT_TOPIC.match(topic) is not None)
+    counts, messages = _read_bag(bag_path, wanted)
+    total = sum(count for topic, count in counts.items() if wanted(topic))
+    started = last_report = time.monotonic()
     for topic, msgtype, log_time_ns, msg in messages:
         log_times.append(log_time_ns)
+        if progress is not None and len(log_times) % 256 == 0:
+            now = time.monotonic()
+            if now - last_report >= PROGRESS_PERIOD_S:
+                last_report = now
+                progress(f'read {len(log_times)} of {total} messages ({now - started:.0f} s)')
         robot_topic = ROBOT_TOPIC.match(topic)
         if (topic, msgtype) == (TRUE_MAP_TOPIC, 'fastslam_msgs/msg/LandmarkEstimateArray'):
             true_map = _estimates(msg)

@@ -256,7 +256,7 @@ def plot_error_grid_pages(panels, path, title, **kwargs):
     return written
 
 
-def plot_shared_landmark_errors(series, path):
+def plot_shared_landmark_errors(series, path, title_suffix=''):
     """Error [m] against the step of every landmark two or more robots observed, one panel
     per landmark and one line per robot that mapped it: the report's figures 6-10.
 
@@ -277,20 +277,37 @@ def plot_shared_landmark_errors(series, path):
                   if np.isfinite(robot.landmark_errors_m[:, column]).any()]
         panels.append((f'landmark {landmark_id}', curves))
     return plot_error_grid_pages(
-        panels, path, 'Errors of landmarks observed by two or more robots',
+        panels, path, f'Errors of landmarks observed by two or more robots{title_suffix}',
         ylabel='landmark error [m]', empty_note='no landmark was observed by two or more robots')
 
 
-def write_run_figures(series, figures_dir):
+def write_run_figures(series, figures_dir, title=None, progress=None):
     """Write map.png, pose_error.png and shared_landmark_errors*.png into ``figures_dir``.
+
+    Parameters
+    ----------
+    series : fastslam_bringup.evaluation.RunSeries
+    figures_dir : path-like
+    title : str, optional
+        The run's name, put in every figure's title.
+    progress : callable, optional
+        ``progress(text)`` before each figure.
 
     Returns
     -------
     list of pathlib.Path
     """
     figures_dir = Path(figures_dir)
+    say = progress or (lambda text: None)
     for stale_page in figures_dir.glob('shared_landmark_errors_*.png'):
         stale_page.unlink()  # a previous evaluation may have needed more pages
-    return [plot_map(series, figures_dir / 'map.png'),
-            plot_pose_errors(series, figures_dir / 'pose_error.png'),
-            *plot_shared_landmark_errors(series, figures_dir / 'shared_landmark_errors.png')]
+    suffix = f' ({title})' if title else ''
+    say('drawing map.png')
+    written = [plot_map(series, figures_dir / 'map.png', title=f'True and estimated map{suffix}')]
+    say('drawing pose_error.png')
+    written.append(plot_pose_errors(series, figures_dir / 'pose_error.png',
+                                    title=f'Pose error{suffix}'))
+    say('drawing shared_landmark_errors.png')
+    written += plot_shared_landmark_errors(series, figures_dir / 'shared_landmark_errors.png',
+                                           title_suffix=suffix)
+    return written

@@ -7,6 +7,14 @@ A command prefix per process name runs a node elsewhere or otherwise, e.g.
 must exec the command (as ``ip netns exec``, ``nice``, ``taskset`` and ``env`` do), so
 that signalling the group reaches the node.
 
+A node does not outlive the process that started it: each is started through a tiny
+guard (:data:`EXIT_WITH_PARENT`, a ``python -S -c`` that execs the command) that asks Linux
+for SIGTERM when its parent dies (``prctl(PR_SET_PDEATHSIG)``), so a runner killed by
+SIGKILL, the out-of-memory killer or a closed terminal takes its nodes with it, and the
+recorder closes its bag as on any SIGTERM. The signal is tied to the thread that started
+the process: start nodes from a thread that lives as long as they should (the main one).
+The guard survives the command prefix's exec (not a set-user-ID one's).
+
 Peak memory is each process's ``VmHWM`` (peak resident set size since its exec), sampled
 from ``/proc/<pid>/status`` by a background thread. ``ru_maxrss`` of ``os.wait4`` would
 not do: Linux carries the parent's peak across fork and exec into it, so every child of
@@ -15,6 +23,7 @@ a large process (a test session, a runner holding a bag) would report the parent
 import os
 import signal
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -22,6 +31,16 @@ from pathlib import Path
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
 MEMORY_SAMPLE_PERIOD_S = 0.05
+# argv: PARENT_PID COMMAND...: SIGTERM to this process once its parent dies, then exec COMMAND.
+EXIT_WITH_PARENT = '''
+import ctypes, os, signal, sys
+PR_SET_PDEATHSIG = 1
+if ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
+    sys.exit('exit_with_parent: prctl: ' + os.strerror(ctypes.get_errno()))
+if os.getppid() != int(sys.argv[1]):
+    sys.exit('exit_with_parent: the parent died before its child started')
+os.execvp(sys.argv[2], sys.argv[2:])
+'''
 
 
 def executable(package, name):
@@ -48,9 +67,13 @@ class Launcher:
     prefixes : dict, optional
         Command prefix (a list of arguments) per process name, put before its ``argv``;
         the key ``'*'`` applies to every process without one of its own.
+    exit_with_parent : bool
+        Start every process through the guard that ends it when this process dies
+        (default; Linux only).
     """
 
-    def __init__(self, log_dir, env=None, prefixes=None):
+    def __init__(self, log_dir, env=None, prefixes=None, exit_with_parent=True):
+        self.exit_with_parent = exit_with_parent and sys.platform.startswith('linux')
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ if env is None else env)
@@ -69,8 +92,11 @@ class Launcher:
     def start(self, name, argv, extra_env=None):
         """Start ``argv`` (after the process's prefix) as process ``name`` in a new group."""
         env = dict(self.env, **(extra_env or {}))
+        command = self.command(name, argv)
+        if self.exit_with_parent:
+            command = [sys.executable, '-S', '-c', EXIT_WITH_PARENT, str(os.getpid()), *command]
         with open(self.log_path(name), 'wb') as log:
-            process = subprocess.Popen(self.command(name, argv), env=env, stdout=log,
+            process = subprocess.Popen(command, env=env, stdout=log,
                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                        start_new_session=True)
         self.processes[name] = process
@@ -145,9 +171,26 @@ class Launcher:
                 self.wait(name)
         return process.returncode
 
+    def stop_many(self, names, timeout_s=10.0, sig=signal.SIGINT):
+        """Signal several process groups at once, wait for all (``timeout_s`` in all),
+        SIGKILL those still alive; returns ``{name: exit code}``."""
+        names = [name for name in names if name in self.processes]
+        for name in names:
+            if self.poll(name) is None:
+                self.signal_group(self.processes[name], sig)
+        deadline = time.monotonic() + timeout_s
+        for name in names:
+            if self.wait(name, max(deadline - time.monotonic(), 0.0)) is None:
+                self.signal_group(self.processes[name], signal.SIGKILL)
+                self.wait(name)
+        return {name: self.processes[name].returncode for name in names}
+
+    def running(self):
+        """Names of the processes still running."""
+        return [name for name in self.processes if self.poll(name) is None]
+
     def stop_all(self, timeout_s=10.0):
-        for name in reversed(list(self.processes)):
-            self.stop(name, timeout_s)
+        self.stop_many(reversed(list(self.processes)), timeout_s)
 
 
 def peak_resident_kb(pid):

@@ -5,7 +5,9 @@
 Runs every combination with run_scenario (one recorded, evaluated run folder each under
 OUT/runs/), then writes OUT/report.md, OUT/report.json and OUT/figures/*.png (see
 experiment_report). A single-robot scenario runs with --fusion none only. Runs that
-already have a summary.json are kept, so an interrupted sweep resumes where it stopped.
+already have a summary.json of a complete run are kept, so an interrupted sweep (Ctrl-C
+stops the run in progress and keeps it, marked interrupted) resumes where it stopped, with
+that run again.
 """
 import argparse
 import sys
@@ -15,7 +17,9 @@ from pathlib import Path
 from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path
 
 from . import experiment_report
-from .run_scenario import FUSION_CHOICES, RunError, run
+import yaml
+
+from .run_scenario import FUSION_CHOICES, RunError, RunInterrupted, run
 
 
 def comma_list(kind, choices=None):
@@ -57,7 +61,26 @@ def planned_runs(options):
     return runs
 
 
+def complete(run_dir):
+    """Whether ``run_dir`` holds an evaluated run that was not interrupted."""
+    if not (run_dir / 'summary.json').is_file():
+        return False
+    try:
+        record = yaml.safe_load((run_dir / 'run.yaml').read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        return False
+    return isinstance(record, dict) and record.get('status', 'complete') == 'complete'
+
+
 def main(argv=None):
+    try:
+        return sweep(argv)
+    except KeyboardInterrupt:
+        print('run_experiment: interrupted; the same command resumes the sweep', file=sys.stderr)
+        return 130
+
+
+def sweep(argv=None):
     options = parse_args(sys.argv[1:] if argv is None else argv)
     out = Path(options.out)
     runs = planned_runs(options)
@@ -66,16 +89,21 @@ def main(argv=None):
     for index, (name, arguments) in enumerate(runs, start=1):
         run_dir = out / 'runs' / name
         run_dirs.append(run_dir)
-        if (run_dir / 'summary.json').is_file():
+        if complete(run_dir):
             print(f'[{index}/{len(runs)}] {name}: done before, kept', flush=True)
             continue
         print(f'[{index}/{len(runs)}] {name} ({time.monotonic() - started:.0f} s elapsed)',
               flush=True)
         try:
             run([*arguments, '--out', str(run_dir), '--overwrite'])
+        except RunInterrupted as stopped:
+            print(f'run_experiment: stopped in run {index} of {len(runs)} ({name}): {stopped}; '
+                  f'the same command resumes the sweep', file=sys.stderr)
+            return stopped.exit_status
         except RunError as error:
             print(f'run_experiment: {name} failed: {error}', file=sys.stderr)
             return 1
+    print(f'run_experiment: {len(runs)} runs done; writing the report', flush=True)
     markdown, _ = experiment_report.build_report(run_dirs, out)
     print(markdown)
     print(f'run_experiment: {len(runs)} runs in {time.monotonic() - started:.0f} s; '

@@ -372,9 +372,29 @@ def report(conversion, counts, out_bag):
     return lines
 
 
+DATASET_MARKER = 'Landmark_Groundtruth.dat'  # every MRCLAM dataset folder holds it
+
+
+def check_dataset_folder(path):
+    """Raise ImportConfigError naming the dataset folders inside ``path`` when ``path`` is
+    a folder of dataset folders rather than one (any other folder is left to the loader,
+    which names the file it misses)."""
+    path = Path(path)
+    if not path.is_dir() or (path / DATASET_MARKER).is_file():
+        return
+    found = sorted(child for child in path.iterdir()
+                   if child.is_dir() and (child / DATASET_MARKER).is_file())
+    if found:
+        raise ImportConfigError(
+            f'{path} is not a dataset folder (no {DATASET_MARKER}) but holds '
+            f'{len(found)}: {", ".join(child.name for child in found)}; import one, e.g. '
+            f'make mrclam DATA={found[0]}')
+
+
 def main(argv=None):
     options = parse_args(sys.argv[1:] if argv is None else argv)
     try:
+        check_dataset_folder(options.dataset_dir)
         conversion, counts = import_dataset(options)
     except (mrclam.MrclamError, BagError, ImportConfigError) as err:
         print(f'import_mrclam: error: {err}', file=sys.stderr)

@@ -13,6 +13,7 @@
     required_observers: 0               # subscribers ground_truth and /clock need before step 0 (a recorder)
     ready_topic: ""                     # std_msgs/Bool (latched) that must be true before step 0; "": none
     startup_timeout_s: 60.0             # give up when the nodes are not there after this long [s]
+    max_steps: 0                        # publish at most this many steps; 0: every step of the scenario
     max_steps_ahead: 2                  # synchronous: steps out but not yet reported by every robot (1: strict)
     sync_timeout_s: 5.0                 # synchronous: go on without a robot silent for this long [s]
     map_frame: "map"

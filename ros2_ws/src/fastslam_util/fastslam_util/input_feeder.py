@@ -4,7 +4,9 @@ It owns the per-robot input publishers, waits until the robots (and a recorder) 
 matched, then publishes steps either in lockstep with the robots' status reports
 (synchronous: at most ``max_steps_ahead`` steps not yet reported by every robot, and
 optionally no more than ``rate_hz`` steps per second) or at a fixed rate (free-running),
-and exits after the last step.
+and exits after the last step (or after ``max_steps``). Lines meant for whoever runs it
+start with ``progress:``: what start-up still waits for (every few seconds), then the step
+reached with steps per second and the time left, at least every ``PROGRESS_PERIOD_S``.
 """
 import collections
 import json
@@ -31,6 +33,7 @@ STREAM_QOS = reliable_keep_last(10000)
 CLOCK_QOS = reliable_keep_last(1000)
 MODES = ('synchronous', 'free_running')
 PROGRESS_EVERY_FRACTION = 0.1
+PROGRESS_PERIOD_S = 2.0  # at most this long [s] between two progress lines
 ACK_TIMEOUT_S = 30.0  # at most this long [s] at the end for subscribers to acknowledge
 
 
@@ -50,8 +53,10 @@ FEEDER_PARAMETERS = [
         'std_msgs/Bool topic (latched) that must say true before the run starts, e.g. the '
         'recorder\'s /recorder/ready; empty: none')),
     ('startup_timeout_s', 60.0, descriptor(
-        'Wall time to wait for the robots and subscribers before giving up',
-        float_range=(0.0, 3600.0))),
+        'Wall time to wait for the robots and subscribers before giving up, counted once the '
+        'input is loaded', float_range=(0.0, 3600.0))),
+    ('max_steps', 0, descriptor('Publish at most this many steps (0: all of the input)',
+                                integer_range=(0, 2**31 - 1))),
     ('max_steps_ahead', 2, descriptor(
         'Synchronous mode: steps published but not yet reported by every robot, at most; 1 is '
         'strict lockstep, 2 lets a step\'s input wait in the robots\' queues while they finish '
@@ -62,8 +67,9 @@ FEEDER_PARAMETERS = [
     ('map_frame', 'map', descriptor('World frame of ground truth')),
     ('timing_file', '', descriptor(
         'If set, a JSON file written at the end: steps, startup_s (waiting for the nodes), '
-        'stepping_s (first step to the robots\' last report), wall time, and '
-        'rejected_statuses (count per reason)')),
+        'stepping_s (first step to the robots\' last report), rejected_statuses (count per '
+        'reason), last_step (the last step index published, or null) and interrupted (a stop '
+        'signal came before the last step)')),
 ]
 
 
@@ -92,6 +98,9 @@ class InputFeeder(Node):
         self.steps_published = 0
         self.step_allowed = True  # synchronous mode under a rate cap: the cap allows a step
         self.next_progress = PROGRESS_EVERY_FRACTION
+        self.last_progress_at = None
+        self.last_step = None  # index of the last step published
+        self.timing_written = False
         self.rejections = collections.Counter()  # statuses not counted, per reason
         self.rejection_log = Throttle()
 
@@ -102,7 +111,12 @@ class InputFeeder(Node):
         """Create the publishers for ``robots`` and start waiting for the run to begin."""
         self.robots = list(robots)
         self.step_period_s = step_period_s
-        self.total_steps = total_steps
+        self.input_steps = total_steps
+        max_steps = self.value('max_steps')
+        self.total_steps = min(total_steps, max_steps) if max_steps else total_steps
+        # The start-up wait (and its timeout) begins now: loading the input is not waiting.
+        self.started_at = time.monotonic()
+        self.last_progress_at = self.started_at
         self.lockstep = Lockstep(self.robots, self.value('sync_timeout_s'),
                                  self.value('max_steps_ahead'))
         self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
@@ -144,14 +158,23 @@ class InputFeeder(Node):
     def start_when_ready(self):
         missing = self.missing_nodes()
         timeout_s = self.value('startup_timeout_s')
-        if missing and time.monotonic() - self.started_at < timeout_s:
+        now = time.monotonic()
+        if missing and now - self.started_at < timeout_s:
+            if now - self.last_progress_at >= PROGRESS_PERIOD_S:
+                self.last_progress_at = now
+                self.get_logger().info(
+                    f'progress: start-up: waiting for {", ".join(missing)} '
+                    f'({now - self.started_at:.0f} of {timeout_s:g} s)')
             return
         self.startup_timer.cancel()
         if missing:
             self.get_logger().error(f'giving up after {timeout_s} s waiting for {", ".join(missing)}')
             self.finish(success=False)
         self.running = True
-        self.first_step_at = time.monotonic()
+        self.first_step_at = self.last_progress_at = time.monotonic()
+        self.get_logger().info(
+            f'progress: start-up: every node is up after {self.first_step_at - self.started_at:.1f}'
+            f' s; stepping {self.total_steps} steps')
         self.publish_start()
         if self.mode == 'synchronous':
             self.create_timer(0.05, self.check_sync_timeout)
@@ -174,12 +197,24 @@ class InputFeeder(Node):
                 return  # let the robots finish the last step
             self.write_timing()
             self.finish(success=True)
-        self.lockstep.published(self.publish_next_step(), time.monotonic())
+        self.last_step = self.publish_next_step()
+        now = time.monotonic()
+        self.lockstep.published(self.last_step, now)
         self.steps_published += 1
-        if self.steps_published / self.total_steps >= self.next_progress - 1e-9:
-            self.next_progress += PROGRESS_EVERY_FRACTION
-            self.get_logger().info(f'progress: step {self.steps_published}/{self.total_steps} '
-                                   f'({time.monotonic() - self.started_at:.1f} s)')
+        fraction = self.steps_published / self.total_steps
+        if (fraction >= self.next_progress - 1e-9
+                or now - self.last_progress_at >= PROGRESS_PERIOD_S):
+            while fraction >= self.next_progress - 1e-9:
+                self.next_progress += PROGRESS_EVERY_FRACTION
+            self.last_progress_at = now
+            elapsed_s = now - self.first_step_at
+            rate = self.steps_published / elapsed_s if elapsed_s > 0 else 0.0
+            left_s = (self.total_steps - self.steps_published) / rate if rate > 0 else None
+            left = ('' if left_s is None or self.steps_published >= self.total_steps
+                    else f', {left_s:.0f} s left' if left_s >= 1 else ', under 1 s left')
+            self.get_logger().info(
+                f'progress: step {self.steps_published}/{self.total_steps} '
+                f'({100 * fraction:.0f} %), {rate:.1f} steps/s{left}')
 
     def advance(self):
         """Synchronous mode: publish while the window and the rate cap allow; finish after
@@ -220,12 +255,17 @@ class InputFeeder(Node):
                 f'{self.lockstep.step}: going on without them until they report again')
         self.advance()
 
-    def write_timing(self):
+    def write_timing(self, interrupted=False):
+        if self.timing_written:
+            return
+        self.timing_written = True
         now = time.monotonic()
+        first_step_at = now if self.first_step_at is None else self.first_step_at
         timing = {'steps': self.steps_published,
-                  'startup_s': self.first_step_at - self.started_at,
-                  'stepping_s': now - self.first_step_at,
-                  'rejected_statuses': dict(sorted(self.rejections.items()))}
+                  'startup_s': first_step_at - self.started_at,
+                  'stepping_s': now - first_step_at,
+                  'rejected_statuses': dict(sorted(self.rejections.items())),
+                  'last_step': self.last_step, 'interrupted': interrupted}
         self.get_logger().info(
             f'done: {timing["steps"]} steps in {timing["stepping_s"]:.2f} s '
             f'({timing["steps"] / max(timing["stepping_s"], 1e-9):.0f} steps/s) after '
@@ -252,4 +292,6 @@ def run_feeder(node_class, args, prog, description, expected_errors):
     waiting for the nodes, 2 for a bad parameter or input file (``expected_errors``)."""
     return run_node(node_class, args, prog=prog, description=description,
                     expected_errors=expected_errors, error_status=2,
-                    executor_class=SingleThreadedExecutor)
+                    executor_class=SingleThreadedExecutor,
+                    before_destroy=lambda feeder: feeder.finished or feeder.write_timing(
+                        interrupted=True))
