@@ -83,6 +83,8 @@ class ReplaySteps:
         Steps in the bag (from its first, whatever the start).
     first_step_index : int
         Where in the bag's steps the replay starts.
+    start_offset_s : float
+        How long [s] after the bag's first step the first replayed step ends.
     start_odometry_stamps_ns : dict of str to int
         Starting mid-bag: each robot's first replayed odometry, the last one at or before
         the start (so a robot starts where the step before left it). Empty otherwise.
@@ -148,6 +150,7 @@ class ReplaySteps:
         self.bag_steps = int(unique_steps.size)
         first = self._first_step_index(bag, unique_steps, ends, start_step, start_time_s)
         self.first_step_index = first
+        self.start_offset_s = float(ends[first] - ends[0]) * 1e-9 if ends.size else 0.0
         self.step_ids = unique_steps[first:]
         self.step_stamps_s = ends[first:] * 1e-9
         self._starts = np.concatenate([[0], bounds[:-1]])[first:] if bounds.size else bounds

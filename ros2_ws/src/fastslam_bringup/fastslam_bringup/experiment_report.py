@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib.lines import Line2D
 
 from fastslam_bringup import evaluation, figures
 
@@ -231,6 +232,18 @@ def _grouped(runs, key):
     return groups
 
 
+def _first_common_marker(runs):
+    """[(step, label)] of the median first common landmark of multi-robot runs, or []."""
+    steps = [run.summary.get('first_common_landmark_step') for run in runs
+             if len(run.series.robots) >= 2]
+    steps = [step for step in steps if step is not None]
+    if not steps:
+        return []
+    step = int(np.median(steps))
+    spread = '' if min(steps) == max(steps) else f', {min(steps)}-{max(steps)} over runs'
+    return [(step, f'first common landmark (step {step}{spread})')]
+
+
 def particle_count_figures(runs, figures_dir):
     """Figure 4: first robot's position error by particle count, per (scenario, fusion)."""
     written = []
@@ -249,13 +262,31 @@ def particle_count_figures(runs, figures_dir):
             [curve for curve in curves if curve is not None],
             figures_dir / f'pose_error_vs_particles_{scenario}_{fusion}.png',
             f'{scenario}, fusion {fusion}: {robot} position error by particle count '
-            '(mean ± std over runs)'))
+            '(mean ± std over runs)', markers=_first_common_marker(members)))
     return written
+
+
+SINGLE_COLOUR = 'black'
+
+
+def _identical_until(reference, curve):
+    """Last step up to which ``curve`` equals ``reference`` exactly from their first step,
+    or None if they differ at once."""
+    length = min(reference.mean.size, curve.mean.size)
+    a, b = reference.mean[:length], curve.mean[:length]
+    same = (a == b) | (np.isnan(a) & np.isnan(b))
+    if length == 0 or not same[0]:
+        return None
+    differs = np.flatnonzero(~same)
+    return int(reference.steps[differs[0] - 1]) if differs.size else int(reference.steps[
+        length - 1])
 
 
 def single_vs_two_robots_figure(runs, figures_dir):
     """Figure 5: robot1 alone against robot1 of the two-robot run, at the largest particle
-    count both scenarios have; one two-robot line per fusion. Empty list if not swept."""
+    count both scenarios have: one panel per fusion, each with the single robot's curve
+    (black) and band (grey); where the curves are identical (same inputs and seeds, nothing
+    shared yet) the panel says up to which step. Empty list if not swept."""
     single = [run for run in runs if run.summary.get('scenario') == SINGLE_ROBOT_SCENARIO]
     two = [run for run in runs if run.summary.get('scenario') == TWO_ROBOT_SCENARIO]
     common = ({run.summary.get('particles') for run in single}
@@ -264,21 +295,57 @@ def single_vs_two_robots_figure(runs, figures_dir):
         return []
     particles = max(common)
     single = [run for run in single if run.summary.get('particles') == particles]
-    curves = [mean_curve(f'single robot ({len(single)} runs)', _position_samples(single))]
-    two_by_fusion = _grouped([run for run in two if run.summary.get('particles') == particles],
-                             lambda s: s.get('fusion'))
-    for fusion in sorted(two_by_fusion, key=_fusion_key):
+    reference = mean_curve(f'single robot ({len(single)} runs)', _position_samples(single))
+    if reference is None:
+        return []
+    reference = figures.ErrorCurve(reference.label, reference.steps, reference.mean,
+                                   reference.std, colour=SINGLE_COLOUR, linewidth=2.4)
+    two_at = [run for run in two if run.summary.get('particles') == particles]
+    two_by_fusion = _grouped(two_at, lambda s: s.get('fusion'))
+    panels, handles = [], [Line2D([], [], color=SINGLE_COLOUR, linewidth=2.4,
+                                  label=reference.label)]
+    for index, fusion in enumerate(sorted(two_by_fusion, key=_fusion_key)):
         group = two_by_fusion[fusion]
-        curves.append(mean_curve(f'two robots, fusion {fusion} ({len(group)} runs)',
-                                 _position_samples(group)))
-    return [figures.plot_error_curves(
-        [curve for curve in curves if curve is not None],
-        figures_dir / 'single_vs_two_robots.png',
-        f'{_first_robot_name(single)} position error: single robot vs two robots '
-        f'({particles} particles; mean ± std over runs)')]
+        curve = mean_curve(f'two robots, fusion {fusion} ({len(group)} runs)',
+                           _position_samples(group))
+        if curve is None:
+            continue
+        colour = f'C{index % 10}'
+        curve = figures.ErrorCurve(curve.label, curve.steps, curve.mean, curve.std,
+                                   colour=colour, linewidth=1.1)
+        until = _identical_until(reference, curve)
+        if until is None:
+            same = 'differs from the single robot from the start'
+        elif until >= int(reference.steps[-1]):
+            same = 'identical to the single robot throughout'
+        else:
+            same = f'identical to the single robot to step {until}'
+        panels.append((f'fusion {fusion}: {same}', [reference, curve]))
+        handles.append(Line2D([], [], color=colour, linewidth=1.1, label=curve.label))
+    robot = _first_robot_name(single)
+    return [figures.plot_error_grid(
+        panels, figures_dir / 'single_vs_two_robots.png',
+        f'{robot} position error: single robot vs two robots ({particles} particles; mean '
+        '± std over runs)', ylabel='position error [m]', legend_handles=handles,
+        markers=_first_common_marker(two_at),
+        note='the two-robot line is drawn over the wider black single-robot line: where only '
+             'black shows at the edges, the two coincide')]
 
 
 ROBOT_LINESTYLES = ('-', '--', ':', '-.')
+NO_FUSION_COLOUR = 'black'
+
+
+def _fusion_colours(fusions):
+    """Black for fusion none (the baseline), the colour cycle for the others."""
+    colours, index = {}, 0
+    for fusion in fusions:
+        if fusion == 'none':
+            colours[fusion] = NO_FUSION_COLOUR
+        else:
+            colours[fusion] = f'C{index % 10}'
+            index += 1
+    return colours
 
 
 def _landmark_samples(runs, landmark_id, robot_name):
@@ -304,7 +371,8 @@ def _landmark_curve(label, samples, colour, linestyle):
 def shared_landmark_figures(runs, figures_dir):
     """Figures 6-10: error of each shared landmark with and without fusion, per
     multi-robot (scenario, particles) swept over two or more fusion settings; one line per
-    fusion (colour) and robot (line style) that mapped the landmark, mean over runs."""
+    fusion (colour; none in black) and robot (line style) that mapped the landmark, mean
+    over runs. The legend has one entry per fusion and one per robot, so it fits."""
     written = []
     multi_robot = [run for run in runs if len(run.series.robots) >= 2]
     by_setting = _grouped(multi_robot, lambda s: (s.get('scenario'), s.get('particles')))
@@ -316,22 +384,31 @@ def shared_landmark_figures(runs, figures_dir):
         shared_ids = sorted(set().union(*(run.series.shared_landmark_ids.tolist()
                                           for run in members)))
         fusions = sorted(by_fusion, key=_fusion_key)
+        colours = _fusion_colours(fusions)
         robot_names = sorted(set().union(*(run.series.robots for run in members)))
+        styles = {robot: ROBOT_LINESTYLES[index % len(ROBOT_LINESTYLES)]
+                  for index, robot in enumerate(robot_names)}
         panels = []
         for landmark_id in shared_ids:
             curves = [_landmark_curve(f'{robot}, fusion {fusion}',
                                       _landmark_samples(by_fusion[fusion], landmark_id, robot),
-                                      f'C{fusion_index % 10}',
-                                      ROBOT_LINESTYLES[robot_index % len(ROBOT_LINESTYLES)])
-                      for fusion_index, fusion in enumerate(fusions)
-                      for robot_index, robot in enumerate(robot_names)]
+                                      colours[fusion], styles[robot])
+                      for fusion in fusions for robot in robot_names]
             panels.append((f'landmark {landmark_id}',
                            [curve for curve in curves if curve is not None]))
+        handles = ([Line2D([], [], color=colours[fusion], linewidth=2,
+                           label=f'fusion {fusion} ({len(by_fusion[fusion])} runs)')
+                    for fusion in fusions]
+                   + [Line2D([], [], color='gray', linestyle=styles[robot], linewidth=1.2,
+                             label=robot) for robot in robot_names])
         written += figures.plot_error_grid_pages(
             panels, figures_dir / f'shared_landmark_errors_{scenario}_p{particles}.png',
-            f'{scenario}, {particles} particles: errors of commonly observed landmarks '
-            '(mean over runs)',
-            ylabel='landmark error [m]',
+            f'{scenario}, {particles} particles: errors of landmarks observed by two or more '
+            'robots, with and without fusion (mean over runs)',
+            ylabel='landmark error [m]', legend_handles=handles,
+            markers=_first_common_marker(members),
+            note='until the robots share a landmark every fusion setting gives the same '
+                 'curve, and the last one in the legend hides the others',
             empty_note='no landmark was observed by two or more robots')
     return written
 

@@ -284,7 +284,7 @@ class RunPlan:
                            f'step {self.start_step}: cannot start there')
         self.notes.append(
             f'replay from step {self.start_step} '
-            f'({replay.step_stamps_s[0] - replay.step_period_s:.1f} s stamp), '
+            f'({replay.start_offset_s:.1f} s into the bag), '
             f'{min(len(replay), self.options.steps or len(replay))} step(s); start poses from '
             'the ground truth: ' + ', '.join(
                 f'{robot} ({x:.2f}, {y:.2f}, {yaw:.2f})'
