@@ -251,10 +251,12 @@ def test_evaluate_run_writes_a_complete_summary_without_nan(evaluated_run):
 def test_evaluate_run_writes_series_and_figures(evaluated_run):
     series = evaluation.load_series(evaluated_run / 'series.npz')
     assert list(series.robots) == ['robot1', 'robot2']
-    for name in ('map.png', 'pose_error.png', 'shared_landmark_errors.png'):
+    sizes = {'map.png': (1300, 750), 'pose_error.png': (1000, 700),
+             'shared_landmark_errors.png': (1000, 700)}
+    for name, size in sizes.items():
         path = evaluated_run / 'figures' / name
         assert 10_000 < path.stat().st_size < 500_000
-        assert png_size(path) == (1000, 700)
+        assert png_size(path) == size
 
 
 def test_evaluate_run_prints_the_summary(reference_bag, tmp_path, capsys):

@@ -1,12 +1,13 @@
 """Sweep report: the table from synthetic summaries, mean curves, and the files it writes."""
 import json
+from pathlib import Path
 import math
 
 import numpy as np
 import pytest
 
 import synthetic_bag_helper as synthetic
-from fastslam_bringup import evaluation, experiment_report
+from fastslam_bringup import evaluation, experiment_report, figures
 
 
 def run_summary(scenario, particles, fusion, seed, pose_rmse, landmark_rmse, shared_rmse,
@@ -127,3 +128,28 @@ def test_report_figures(sweep):
     for figure in report['figures']:
         assert (out_dir / figure).stat().st_size > 10_000
         assert f']({figure})' in markdown
+
+
+def test_shared_landmark_legend_names_every_fusion_and_robot(sweep, monkeypatch, tmp_path):
+    """The legend of the with/without-fusion figure has an entry per fusion (none too)
+    and per robot, not one per line, so that it fits the figure."""
+    out_dir, _, report = sweep
+    runs, _ = experiment_report.load_runs([Path(entry['run_dir']) for entry in report['runs']])
+    seen = {}
+
+    def capture(panels, path, title, **kwargs):
+        seen['labels'] = [handle.get_label() for handle in kwargs['legend_handles']]
+        return []
+    monkeypatch.setattr(experiment_report.figures, 'plot_error_grid_pages', capture)
+    experiment_report.shared_landmark_figures(runs, tmp_path)
+    assert seen['labels'] == ['fusion none (2 runs)', 'fusion mean (1 runs)', 'robot1', 'robot2']
+
+
+def test_coinciding_curves_are_found():
+    steps = np.arange(5)
+    reference = figures.ErrorCurve('a', steps, np.array([1.0, 2.0, np.nan, 4.0, 5.0]))
+    same_to_3 = figures.ErrorCurve('b', steps, np.array([1.0, 2.0, np.nan, 4.0, 6.0]))
+    assert experiment_report._identical_until(reference, same_to_3) == 3
+    assert experiment_report._identical_until(reference, reference) == 4
+    assert experiment_report._identical_until(
+        reference, figures.ErrorCurve('c', steps, reference.mean + 1)) is None
