@@ -414,7 +414,7 @@ def shared_landmark_figures(runs, figures_dir):
 
 
 # ------------------------------------------------------------------------- report
-def build_report(run_dirs, out_dir):
+def build_report(run_dirs, out_dir, progress=None):
     """Write the sweep's table and figures into ``out_dir``.
 
     Parameters
@@ -423,6 +423,8 @@ def build_report(run_dirs, out_dir):
         Evaluated run folders (summary.json + series.npz).
     out_dir : str or pathlib.Path
         Created if needed; gets report.md, report.json and figures/.
+    progress : callable, optional
+        ``progress(text)`` before each stage (reading the runs, each kind of figure).
 
     Returns
     -------
@@ -436,11 +438,18 @@ def build_report(run_dirs, out_dir):
     out_dir = Path(out_dir)
     figures_dir = out_dir / 'figures'
     figures_dir.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda text: None)
+    run_dirs = list(run_dirs)
+    say(f'reading {len(run_dirs)} run folders')
     runs, skipped = load_runs(run_dirs)
     cells = summary_table([run.summary for run in runs])
-    written = (particle_count_figures(runs, figures_dir)
-               + single_vs_two_robots_figure(runs, figures_dir)
-               + shared_landmark_figures(runs, figures_dir))
+    say('drawing the pose error by particle count')
+    written = particle_count_figures(runs, figures_dir)
+    say('drawing single robot vs two robots')
+    written += single_vs_two_robots_figure(runs, figures_dir)
+    say('drawing the shared landmarks with and without fusion')
+    written += shared_landmark_figures(runs, figures_dir)
+    say(f'{len(written)} figures in {figures_dir}')
     report = {
         'cells': cells,
         'runs': [{'run_dir': str(run.run_dir),
@@ -482,7 +491,8 @@ def main(argv=None):
     parser.add_argument('run_dirs', type=Path, nargs='+', metavar='RUN_DIR',
                         help='evaluated run folders')
     args = parser.parse_args(argv)
-    markdown, report = build_report(args.run_dirs, args.out_dir)
+    markdown, report = build_report(args.run_dirs, args.out_dir, progress=lambda text: print(
+        f'experiment_report: {text}', file=sys.stderr, flush=True))
     print(markdown)
     if not report['runs']:
         print('experiment_report: error: none of the run folders could be read',

@@ -104,7 +104,8 @@ def sweep(argv=None):
             print(f'run_experiment: {name} failed: {error}', file=sys.stderr)
             return 1
     print(f'run_experiment: {len(runs)} runs done; writing the report', flush=True)
-    markdown, _ = experiment_report.build_report(run_dirs, out)
+    markdown, _ = experiment_report.build_report(
+        run_dirs, out, progress=lambda text: print(f'run_experiment: report: {text}', flush=True))
     print(markdown)
     print(f'run_experiment: {len(runs)} runs in {time.monotonic() - started:.0f} s; '
           f'{out}/report.md, report.json, figures/')

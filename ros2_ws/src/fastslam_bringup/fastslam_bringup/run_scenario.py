@@ -523,7 +523,7 @@ def execute(plan, out, stop):
                                      start_time_s=float(options.start_s or 0.0))
         launcher.start('feeder', [executable(*feeder), '--ros-args', '--params-file',
                                   write_parameters(work / 'feeder.yaml', feeder_parameters)])
-        interrupted = follow_run(launcher, feeder[1], options.timeout_s, started, stop)
+        interrupted = follow_run(launcher, feeder[1], options.timeout_s, started, stop, out)
         if interrupted:
             say(f'{interrupted}: stopping the {feeder[1]}, keeping the steps so far')
             launcher.stop('feeder', timeout_s=15.0)
@@ -577,7 +577,7 @@ def _feeder_line(line):
     return None
 
 
-def follow_run(launcher, feeder_name, timeout_s, started, stop):
+def follow_run(launcher, feeder_name, timeout_s, started, stop, out):
     """Echo the feeder's progress until it exits; a line at least every HEARTBEAT_S.
 
     Returns None once the feeder exited by itself, else why the run is to stop early: the
@@ -598,7 +598,7 @@ def follow_run(launcher, feeder_name, timeout_s, started, stop):
             name = dead[0]
             last = launcher.output(name).strip().splitlines()[-1:]
             raise RunError(f'{name} exited during the run (exit {launcher.poll(name)}): '
-                           f'{"".join(last)}')
+                           f'{"".join(last)} (see {out / "logs" / (name + ".log")})')
         lines = launcher.output('feeder').splitlines()
         for line in lines[shown:]:
             text = _feeder_line(line)
@@ -673,8 +673,15 @@ def _run_and_evaluate(plan, out, stop):
     summary = None
     if not options.no_evaluate and info['steps'] > 0:
         from .evaluate_run import evaluate
+        noted = []
+
+        def progress(text):
+            if stop.requested and not interrupted and not noted:
+                noted.append(say(f'{stop.signal_name} received after the last step: finishing '
+                                 'the evaluation (again to stop at once)'))
+            say(f'evaluation: {text}')
         try:
-            summary = evaluate(out, progress=lambda text: say(f'evaluation: {text}'))
+            summary = evaluate(out, progress=progress)
         except EvaluationError as error:
             raise RunError(f'evaluation of {out} failed: {error}') from error
     if interrupted:
