@@ -317,9 +317,9 @@ def single_vs_two_robots_figure(runs, figures_dir):
         if until is None:
             same = 'differs from the single robot from the start'
         elif until >= int(reference.steps[-1]):
-            same = 'identical to the single robot throughout'
+            same = 'same as the single robot throughout'
         else:
-            same = f'identical to the single robot to step {until}'
+            same = f'same as the single robot to step {until}'
         panels.append((f'fusion {fusion}: {same}', [reference, curve]))
         handles.append(Line2D([], [], color=colour, linewidth=1.1, label=curve.label))
     robot = _first_robot_name(single)
