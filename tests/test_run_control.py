@@ -120,7 +120,7 @@ def test_the_index_reads_header_stamps_and_steps_from_the_raw_bytes(short_run):
         rows = np.flatnonzero(index.topic == number)
         rows = rows[np.argsort(index.log_time_ns[rows], kind='stable')]
         found = list(zip(index.stamp_ns[rows].tolist(), index.field[rows].tolist()))
-        expected = [(stamp, step if topic.endswith('observations') else -1)
+        expected = [(stamp, step if topic.endswith('observations') else None)
                     for stamp, step in decoded[topic]]
         assert sorted(found) == sorted(expected), topic
     raw = {bytes(data) for _, _, data, _ in read_raw_messages(run, ['/robot1/pose'])}

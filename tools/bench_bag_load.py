@@ -50,8 +50,7 @@ def main(argv=None):
         messages = getattr(replay, 'message_count', None)
         if messages is None:
             messages = sum(len(group) for _, _, group in replay.steps)
-        steps = len(replay.steps) if isinstance(getattr(replay, 'steps', None), list) \
-            else len(replay)
+        steps = len(replay) if hasattr(replay, 'group') else len(replay.steps)
         print(f'bench_bag_load: {options.bag}: {megabytes:.1f} MB, {messages} input messages '
               f'of {len(replay.robots)} robot(s), {steps} steps: {seconds:.2f} s '
               f'({megabytes / seconds:.1f} MB/s)', flush=True)

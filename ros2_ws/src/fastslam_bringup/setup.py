@@ -12,6 +12,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/launch', glob('launch/*.py')),
+        ('share/' + package_name + '/viz', glob('viz/*')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -26,6 +27,7 @@ setup(
             'evaluate_run = fastslam_bringup.evaluate_run:main',
             'experiment_report = fastslam_bringup.experiment_report:main',
             'offline_run = fastslam_bringup.offline:main',
+            'foxglove_live = fastslam_bringup.foxglove_live:main',
         ],
     },
 )

@@ -528,9 +528,9 @@ class BagIndex:
         Topics to index, or ``wanted(topic) -> bool``; those the bag lacks are left out (see
         :attr:`topics`).
     fields : dict of str to callable, or callable, optional
-        ``{topic: parse(data) -> int}`` (or ``parser(topic) -> parse or None``): an integer
-        read from each message's CDR bytes (e.g. a step counter), kept in :attr:`field`; -1
-        for other topics.
+        ``{topic: parse(data) -> value}`` (or ``parser(topic) -> parse or None``): what to
+        read from each message's CDR bytes (e.g. a step counter), kept in :attr:`field`;
+        None for other topics.
     progress : callable, optional
         ``progress(bytes_read, bytes_total)`` now and then while indexing.
 
@@ -538,8 +538,10 @@ class BagIndex:
     ----------
     topics : list of str
         The indexed topics present in the bag; :attr:`topic` indexes into it.
-    topic, log_time_ns, stamp_ns, field : numpy.ndarray, shape (N,)
+    topic, log_time_ns, stamp_ns : numpy.ndarray, shape (N,)
         Per message, in file order.
+    field : numpy.ndarray of object, shape (N,)
+        The value each message's parser read, or None.
     msgtypes : dict of str to str
         Message type per topic.
     size_bytes : int
@@ -554,7 +556,7 @@ class BagIndex:
     CACHED_CHUNKS = 8
 
     def __init__(self, bag_path: PathLike, topics: Iterable[str], *,
-                 fields: Optional[Mapping[str, Callable[[bytes], int]]] = None,
+                 fields: Optional[Mapping[str, Callable[[bytes], object]]] = None,
                  progress: Optional[Callable[[int, int], None]] = None):
         self.path = Path(bag_path)
         self._files = bag_storage_files(self.path)
@@ -599,7 +601,7 @@ class BagIndex:
          self._length) = (np.concatenate([np.asarray(c, dtype) for c in column]) if column
                           else np.zeros(0, dtype)
                           for column, dtype in zip(columns, (np.int32, np.int64, np.int64,
-                                                             np.int64, np.int64, np.int64,
+                                                             object, np.int64, np.int64,
                                                              np.int64)))
 
     def __len__(self) -> int:
@@ -676,12 +678,12 @@ class BagIndex:
             log_times = _gather(buffer, offsets + 15, '<u8').astype(np.int64)
             stamps = _cdr_stamps_ns(buffer, offsets)
             topic = channel_topic[channel]
-            field = np.full(offsets.size, -1, np.int64)
+            field = np.full(offsets.size, None, object)
             parse = parser_of(self.topics[topic])
             if parse is not None:
-                field[:] = [parse(records[o + _MESSAGE_DATA_OFFSET:
-                                          o + _MESSAGE_DATA_OFFSET + n])
-                            for o, n in zip(offsets.tolist(), lengths.tolist())]
+                for number, (o, n) in enumerate(zip(offsets.tolist(), lengths.tolist())):
+                    field[number] = parse(records[o + _MESSAGE_DATA_OFFSET:
+                                                  o + _MESSAGE_DATA_OFFSET + n])
             parts.append((np.full(offsets.size, topic, np.int32), log_times, stamps, field,
                           np.full(offsets.size, chunk_number, np.int64), offsets, lengths))
         self._cache[chunk_number] = records
@@ -704,14 +706,24 @@ class BagIndex:
             topic = channel_topic[channel.id]
             parse = parser_of(self.topics[topic])
             rows.append((topic, message.log_time, sec * 10**9 + nanosec,
-                         parse(data) if parse else -1, -1, len(self._in_memory), len(data)))
+                         parse(data) if parse else None, -1, len(self._in_memory), len(data)))
             self._in_memory.append(data)
-        return tuple(np.array(column, np.int64) for column in zip(*rows)) if rows \
-            else self._empty()
+        if not rows:
+            return self._empty()
+        columns = []
+        for number, column in enumerate(zip(*rows)):
+            if number == 3:
+                values = np.empty(len(column), object)
+                for row, value in enumerate(column):
+                    values[row] = value
+                columns.append(values)
+            else:
+                columns.append(np.array(column, np.int64))
+        return tuple(columns)
 
     @staticmethod
     def _empty():
-        return tuple(np.zeros(0, np.int64) for _ in range(7))
+        return tuple(np.zeros(0, object if number == 3 else np.int64) for number in range(7))
 
     def _trim_cache(self):
         while len(self._cache) > self.CACHED_CHUNKS:

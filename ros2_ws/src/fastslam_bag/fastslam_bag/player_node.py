@@ -11,6 +11,11 @@ reproduces a run exactly. ``start_step`` or ``start_time_s`` replays from a late
 each robot's last odometry and ground truth before it first; the feeder's ``max_steps``
 bounds how many steps are replayed.
 
+An observation set that a robot drops whole (from another robot or frame, out of order, a
+step not after the last: fastslam_util.observation_rules, the robot's own rule) is not
+replayed: it would be a step no robot ever reports. The player skips it, logs what it
+skipped by reason, and lists it in its timing file (``skipped_inputs``).
+
 The bag is indexed (stamps read from the raw bytes), not decoded, before the start-up
 wait begins: ``startup_timeout_s`` counts only the wait for the other nodes, and a long
 load logs its progress.
@@ -60,11 +65,16 @@ class BagPlayerNode(InputFeeder):
         logger.info(f'progress: bag loaded in {time.monotonic() - started:.1f} s: '
                     f'{self.replay.message_count} input messages')
         self.setup_feeder(self.replay.robots, self.replay.step_period_s, len(self.replay))
+        self.skipped_inputs = dict(sorted(self.replay.skipped.items()))
         start = (f' from step {self.replay.step_ids[0]}' if self.replay.first_step_index
                  and len(self.replay) else '')
         logger.info(f'replaying {bag}: {len(self.replay.robots)} robot(s), '
                     f'{self.total_steps} of its {self.replay.bag_steps} steps{start}, '
                     f'{self.mode}')
+        if self.skipped_inputs:
+            logger.warning(
+                f'skipping {sum(self.skipped_inputs.values())} observation set(s) the robots '
+                f'would reject, by reason: {self.skipped_inputs}')
 
     def publish_start(self):
         if self.replay.truth_map is not None:

@@ -6,10 +6,12 @@ step's messages are read back from the bag as the player publishes them. A 33 MB
 630 000-message MRCLAM bag loads in a few seconds and the player holds the index, not the
 bag (``tools/bench_bag_load.py`` measures it).
 """
+import collections
 import struct
 import time
 
 import numpy as np
+from fastslam_util.observation_rules import ObservationSequence
 
 from .bag_io import BagError, BagIndex
 
@@ -28,23 +30,43 @@ def is_input_topic(topic):
     return topic == TRUE_MAP_TOPIC or (len(parts) == 3 and not parts[0] and parts[2] in INPUTS)
 
 
-def observation_step(data):
-    """The ``step`` of a CDR-serialised ``fastslam_msgs/LandmarkObservationArray``.
+def _cdr_strings(data, count):
+    """The first ``count`` strings after a CDR message's header stamp, and where they end.
 
-    After the encapsulation header (4 bytes): stamp (8), ``header.frame_id`` and
-    ``robot_id`` (each a uint32 length, 4-aligned, and the bytes), then the uint64 step,
-    8-aligned (XCDR1, as Fast DDS and rosbag2 write it).
+    After the encapsulation header (4 bytes) and the stamp (8): each string a uint32 length
+    (4-aligned, the terminating NUL included) and its bytes (XCDR1, as Fast DDS and rosbag2
+    write it). Positions are relative to the end of the encapsulation header.
     """
     if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
         raise ValueError('not plain CDR (XCDR1) data')
     order = '<' if data[1] == 1 else '>'
-    position = 8  # relative to the end of the encapsulation header
-    for _ in range(2):  # frame_id, robot_id
+    position, strings = 8, []
+    for _ in range(count):
         position = (position + 3) & ~3
         (length,) = struct.unpack_from(f'{order}I', data, 4 + position)
+        text = bytes(data[4 + position + 4:4 + position + 4 + length])
+        strings.append(text.rstrip(b'\0').decode('utf-8', errors='replace'))
         position += 4 + length
+    return order, strings, position
+
+
+def observation_header(data):
+    """``(step, frame_id, robot_id)`` of a CDR-serialised
+    ``fastslam_msgs/LandmarkObservationArray``: header (stamp, frame_id), robot_id, then the
+    uint64 step, 8-aligned."""
+    order, (frame_id, robot_id), position = _cdr_strings(data, 2)
     position = (position + 7) & ~7
-    return struct.unpack_from(f'{order}Q', data, 4 + position)[0]
+    return struct.unpack_from(f'{order}Q', data, 4 + position)[0], frame_id, robot_id
+
+
+def observation_step(data):
+    """The ``step`` of a CDR-serialised ``fastslam_msgs/LandmarkObservationArray``."""
+    return observation_header(data)[0]
+
+
+def odometry_child_frame(data):
+    """``child_frame_id`` of a CDR-serialised ``nav_msgs/Odometry`` (after its header)."""
+    return _cdr_strings(data, 2)[1][1]
 
 
 class ReplaySteps:
@@ -79,6 +101,10 @@ class ReplaySteps:
         The stamp [s] each step ends at.
     step_period_s : float
         Median time between steps (for free-running replay at the data's own rate).
+    skipped : collections.Counter
+        Observation sets left out, by the reason the robots would reject them
+        (fastslam_util.observation_rules, the robot's own rule; a robot's body frame is its
+        odometry's child frame): each would be a step no robot ever reports.
     bag_steps : int
         Steps in the bag (from its first, whatever the start).
     first_step_index : int
@@ -100,7 +126,7 @@ class ReplaySteps:
                  progress=None):
         self.bag = bag
         index = BagIndex(bag, is_input_topic, progress=progress, fields=lambda topic: (
-            observation_step if topic.endswith('/landmark_observations') else None))
+            observation_header if topic.endswith('/landmark_observations') else None))
         self._index = index
         for topic in index.topics:
             expected = (TRUE_MAP_TYPE if topic == TRUE_MAP_TOPIC
@@ -132,11 +158,14 @@ class ReplaySteps:
         kinds = topic_kind[index.topic[rows]]
         rows = rows[np.lexsort((index._offset[rows], index._chunk[rows],
                                 index.log_time_ns[rows], kinds, index.stamp_ns[rows]))]
+        rows = self._without_rejected_observations(rows, topic_robot, topic_kind)
         self._rows = rows
         stamps = index.stamp_ns[rows]
         kinds = topic_kind[index.topic[rows]]
         observed = kinds == INPUTS.index('landmark_observations')
-        step_numbers, step_ends = index.field[rows][observed], stamps[observed]
+        step_numbers = np.array([header[0] for header in index.field[rows][observed]],
+                                dtype=np.int64)
+        step_ends = stamps[observed]
         unique_steps, inverse = np.unique(step_numbers, return_inverse=True)
         ends = np.full(unique_steps.size, np.iinfo(np.int64).min)
         np.maximum.at(ends, inverse, step_ends)
@@ -170,6 +199,30 @@ class ReplaySteps:
                             self.start_odometry_stamps_ns[robot] = int(stamps[mine[-1]])
             self._lead.sort()
 
+    def _without_rejected_observations(self, rows, topic_robot, topic_kind):
+        """``rows`` (sorted inputs) less the observation sets a robot would reject."""
+        index = self._index
+        kinds = topic_kind[index.topic[rows]]
+        robots = topic_robot[index.topic[rows]]
+        base_frames = {}
+        for robot in self.robots:
+            odometry = rows[(robots == robot) & (kinds == INPUTS.index('odom'))]
+            base_frames[robot] = (odometry_child_frame(index.data(int(odometry[0])))
+                                  if odometry.size else f'{robot}/base_link')
+        sequences = {robot: ObservationSequence(robot, base_frames[robot])
+                     for robot in self.robots}
+        self.skipped = collections.Counter()
+        keep = np.ones(rows.size, dtype=bool)
+        for position in np.flatnonzero(kinds == INPUTS.index('landmark_observations')).tolist():
+            row = int(rows[position])
+            step, frame_id, robot_id = index.field[row]
+            rejection = sequences[robots[position]].take(
+                robot_id, frame_id, int(index.stamp_ns[row]) * 1e-9, step)
+            if rejection is not None:
+                self.skipped[rejection[0]] += 1
+                keep[position] = False
+        return rows[keep]
+
     @staticmethod
     def _first_step_index(bag, steps, ends, start_step, start_time_s):
         first = 0
@@ -189,6 +242,13 @@ class ReplaySteps:
 
     def __len__(self):
         return int(self.step_ids.size)
+
+    @property
+    def steps(self):
+        """Every replayed step as ``(bag step, end stamp [s], group)``, read at once (for
+        small bags and tests; the player reads :meth:`group` by group)."""
+        return [(int(step), float(stamp), self.group(k)) for k, (step, stamp)
+                in enumerate(zip(self.step_ids.tolist(), self.step_stamps_s.tolist()))]
 
     @property
     def message_count(self):

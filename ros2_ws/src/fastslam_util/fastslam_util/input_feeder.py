@@ -15,7 +15,7 @@ import time
 from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, RobotStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Header
@@ -68,8 +68,9 @@ FEEDER_PARAMETERS = [
     ('timing_file', '', descriptor(
         'If set, a JSON file written at the end: steps, startup_s (waiting for the nodes), '
         'stepping_s (first step to the robots\' last report), rejected_statuses (count per '
-        'reason), last_step (the last step index published, or null) and interrupted (a stop '
-        'signal came before the last step)')),
+        'reason), skipped_inputs (inputs of the source not sent, per reason: a bag\'s '
+        'observation sets the robots would reject), last_step (the last step index published, '
+        'or null) and interrupted (a stop signal came before the last step)')),
 ]
 
 
@@ -102,6 +103,7 @@ class InputFeeder(Node):
         self.last_step = None  # index of the last step published
         self.timing_written = False
         self.rejections = collections.Counter()  # statuses not counted, per reason
+        self.skipped_inputs = {}  # inputs of the source not sent, per reason (a subclass's)
         self.rejection_log = Throttle()
 
     def value(self, name):
@@ -265,6 +267,7 @@ class InputFeeder(Node):
                   'startup_s': first_step_at - self.started_at,
                   'stepping_s': now - first_step_at,
                   'rejected_statuses': dict(sorted(self.rejections.items())),
+                  'skipped_inputs': dict(self.skipped_inputs),
                   'last_step': self.last_step, 'interrupted': interrupted}
         self.get_logger().info(
             f'done: {timing["steps"]} steps in {timing["stepping_s"]:.2f} s '
@@ -292,6 +295,6 @@ def run_feeder(node_class, args, prog, description, expected_errors):
     waiting for the nodes, 2 for a bad parameter or input file (``expected_errors``)."""
     return run_node(node_class, args, prog=prog, description=description,
                     expected_errors=expected_errors, error_status=2,
-                    executor_class=SingleThreadedExecutor,
+                    executor_class=EventsExecutor,
                     before_destroy=lambda feeder: feeder.finished or feeder.write_timing(
                         interrupted=True))
