@@ -36,7 +36,8 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Message, Schema
-from mcap.stream_reader import MAGIC_SIZE, breakup_chunk
+from mcap.stream_reader import (MAGIC_SIZE, UnsupportedCompressionError, breakup_chunk,
+                                get_chunk_data_stream)
 from mcap.writer import LIBRARY_IDENTIFIER, MCAP0_MAGIC, CompressionType
 from mcap.writer import Writer as McapWriter
 from rosbags.highlevel import AnyReader, AnyReaderError
@@ -622,15 +623,14 @@ class BagIndex:
         """The decompressed records of a chunk."""
         stream.seek(chunk_index.chunk_start_offset + 9)
         chunk = Chunk.read(ReadDataStream(BytesIO(stream.read(chunk_index.chunk_length - 9))))
-        if chunk.compression == 'zstd':
-            return zstandard.ZstdDecompressor().decompress(
-                chunk.data, max_output_size=chunk.uncompressed_size)
-        if chunk.compression == 'lz4':
-            import lz4.frame
-            return lz4.frame.decompress(chunk.data)
         if chunk.compression == '':
             return chunk.data
-        raise BagError(self.path, f'unsupported chunk compression {chunk.compression!r}')
+        try:  # the mcap library's decompressors: zstd, and lz4 where installed
+            records, size = get_chunk_data_stream(chunk)
+        except UnsupportedCompressionError:
+            raise BagError(self.path, f'chunks compressed with {chunk.compression!r}: its '
+                                      'Python package is not installed') from None
+        return records.read(size)
 
     def _index_chunk(self, stream, file_number, chunk_index, channel_topic, parser_of):
         chunk_number = len(self._chunks)
