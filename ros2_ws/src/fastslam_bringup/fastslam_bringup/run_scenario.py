@@ -553,9 +553,8 @@ def execute(plan, out, stop):
             logs = Path(shutil.move(str(work / 'logs'), out / 'logs'))
         shutil.rmtree(work, ignore_errors=True)
     if not interrupted and feeder_code != 0:
-        last_line = (logs / 'feeder.log').read_text(errors='replace').strip().splitlines()[-1:]
         raise RunError(f'the {feeder[1]} failed (exit {feeder_code}): '
-                       f'{"".join(last_line)} (see {logs}/feeder.log)')
+                       f'{telling_line(logs / "feeder.log")} (see {logs}/feeder.log)')
     if recorder_code != 0:
         raise RunError(f'the recorder failed (exit {recorder_code}): see {logs}/recorder.log')
     if timing is None and not interrupted:
@@ -603,9 +602,9 @@ def follow_run(launcher, feeder_name, timeout_s, started, stop, out):
                 if name != 'feeder' and launcher.poll(name) is not None]
         if dead:
             name = dead[0]
-            last = launcher.output(name).strip().splitlines()[-1:]
             raise RunError(f'{name} exited during the run (exit {launcher.poll(name)}): '
-                           f'{"".join(last)} (see {out / "logs" / (name + ".log")})')
+                           f'{telling_line(launcher.log_path(name))} '
+                           f'(see {out / "logs" / (name + ".log")})')
         lines = launcher.output('feeder').splitlines()
         for line in lines[shown:]:
             text = _feeder_line(line)
@@ -700,6 +699,16 @@ def _run_and_evaluate(plan, out, stop):
         raise RunInterrupted(f'{where}{kept} of the steps run in {out}', out, summary,
                              stop.exit_status if stop.requested else 124)
     return summary
+
+
+def telling_line(log_path):
+    """The line of a node's log that says why it failed: its last error, else its last line."""
+    try:
+        lines = log_path.read_text(errors='replace').strip().splitlines()
+    except OSError:
+        return '(no log)'
+    errors = [line for line in lines if line.startswith('[ERROR]')]
+    return (errors or lines or [''])[-1]
 
 
 def recorded_steps(out, robots):
