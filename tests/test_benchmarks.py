@@ -43,8 +43,15 @@ RECORDER_LINES = [
     rf'{re.escape(payload)} +published 500 at +{NUMBER}/s: recorded 500 \(0 lost\), '
     rf'wall rate +{NUMBER}/s, CPU rate +{NUMBER}/s'
     for payload in ('Clock (12 B)', 'Odometry (~700 B)', 'PoseArray (100 poses, ~5.6 kB)')]
+BAG_LOAD_LINES = [
+    rf'bench_bag_load: load average {NUMBER} on \d+ CPUs',
+    rf'bench_bag_load: \S+: {NUMBER} MB, 8400 input messages of 2 robot\(s\), 200 steps: '
+    rf'{NUMBER} s \({NUMBER} MB/s\)',
+    rf'bench_bag_load: read back {NUMBER} MB of messages in {NUMBER} s \({NUMBER} MB/s of the bag\)',
+]
 # (arguments besides --quick, the figure lines in order, timeout [s])
 BENCHMARKS = {
+    'bench_bag_load.py': ([], BAG_LOAD_LINES, 300),
     'bench_fastslam_core.py': ([], CORE_LINES, 600),
     'bench_fusion_loop.py': ([], FUSION_LOOP_LINES, 300),
     'bench_recorder.py': (['--domain-id', '{ROS_DOMAIN_ID}'], RECORDER_LINES, 300),
