@@ -217,7 +217,7 @@ def test_the_whole_run_ends_when_the_simulator_exits(monkeypatch, record):
 
 
 def test_a_recorded_launch_records_what_run_scenario_records_and_waits_for_it(monkeypatch):
-    from fastslam_bringup.run_scenario import READY_TOPIC, RunPlan, parse_args, run_topics
+    from fastslam_bringup.run_scenario import RunPlan, parse_args, run_topics
     actions = whole_run_actions(monkeypatch, record='true', bag='bags/launched')
     nodes = {node.kwargs.get('namespace') or node.kwargs['executable']: node.kwargs
              for node in actions if type(node).__name__ == 'Node'}
@@ -225,13 +225,13 @@ def test_a_recorded_launch_records_what_run_scenario_records_and_waits_for_it(mo
                                '--seed', '3', '--out', 'unused']))
     recorder = nodes['bag_recorder']['parameters'][0]
     assert recorder['output'] == str(Path('bags/launched').resolve())
-    assert recorder['ready_topic'] == READY_TOPIC
     topics = run_topics(plan.robots, plan.fusion)
     assert recorder['topics'] == [f'{name}={kind}' for name, kind, _ in topics]
     assert recorder['latched_topics'] == [name for name, _, latched in topics if latched]
     feeder = nodes['world_simulator']['parameters'][-1]
-    assert {k: feeder[k] for k in ('required_subscribers', 'required_observers', 'ready_topic')} \
-        == {'required_subscribers': 2, 'required_observers': 1, 'ready_topic': READY_TOPIC}
+    assert {k: feeder[k] for k in ('required_subscribers', 'required_observers',
+                                   'wait_for_recorder')} \
+        == {'required_subscribers': 2, 'required_observers': 1, 'wait_for_recorder': True}
     for robot in plan.robots:  # they hold the first step until the recorder listens
         assert nodes[robot]['parameters'][1]['required_output_subscribers'] == 1
     assert nodes['landmark_broker']['parameters'][1]['required_output_subscribers'] == 1

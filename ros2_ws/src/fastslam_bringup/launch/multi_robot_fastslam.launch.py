@@ -29,8 +29,6 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-READY_TOPIC = '/recorder/ready'  # as run_scenario: the recorder says it is subscribed
-
 
 def share(package, *parts):
     return str(Path(get_package_share_directory(package), *parts))
@@ -86,12 +84,11 @@ def nodes_for(context):
             package='fastslam_bag', executable='bag_recorder', name='bag_recorder',
             output='screen', parameters=[{
                 'use_sim_time': True, 'output': str(Path(bag).resolve()),
-                'ready_topic': READY_TOPIC,
                 'topics': [f'{name}={kind}' for name, kind, _ in topics],
                 'latched_topics': [name for name, _, latched in topics if latched]}]))
         waits = {'required_output_subscribers': 1}
         feeder_parameters.update(required_subscribers=2, required_observers=1,
-                                 ready_topic=READY_TOPIC)
+                                 wait_for_recorder=True)
     package, executable, files = feeder
     feeder_node = Node(package=package, executable=executable, output='screen',
                        parameters=[*files, feeder_parameters])

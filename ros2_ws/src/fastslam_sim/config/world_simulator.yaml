@@ -14,6 +14,7 @@
     wait_for_recorder: false            # start only once /recorder/ready (std_msgs/Bool, latched) says true
     publish_tf: true                    # each robot's <robot>/odom -> <robot>/base_link on /tf
     startup_timeout_s: 60.0             # give up when the nodes are not there after this long [s]
+    max_steps: 0                        # publish at most this many steps; 0: every step of the scenario
     max_steps_ahead: 2                  # synchronous: steps out but not yet reported by every robot (1: strict)
     sync_timeout_s: 5.0                 # synchronous: go on without a robot silent for this long [s]
     map_frame: "map"
