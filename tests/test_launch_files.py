@@ -248,6 +248,6 @@ def test_the_whole_run_launch_replays_a_bag_and_ends_with_the_player(monkeypatch
     target = shutdown_target(actions)
     assert target.kwargs['executable'] == 'bag_player'
     player = target.kwargs['parameters'][-1]
-    assert player['bag'] == str(tmp_path.resolve()) and player['robots'] == 'robot1,robot2'
+    assert player['bag'] == str(tmp_path.resolve()) and player['robots'] == ['robot1', 'robot2']
     assert [n.kwargs.get('namespace') for n in actions if type(n).__name__ == 'Node'
             and n.kwargs['executable'] == 'fastslam_node'] == ['robot1', 'robot2']
