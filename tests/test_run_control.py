@@ -58,6 +58,11 @@ def test_steps_runs_and_evaluates_the_first_steps(short_run):
     for text in ('starting recorder', 'every node is up', 'steps/s', 'stopping the recorder',
                  'bag closed', 'evaluation: reading', 'figures in'):
         assert text in stdout, text
+    # A run that ends well ends quietly: no node logs an error on the way out.
+    assert f'step {SHORT_STEPS + 1}/' not in stdout
+    for log in (run / 'logs').glob('*.log'):
+        text = log.read_text()
+        assert '[FATAL]' not in text and '[ERROR]' not in text and 'Traceback' not in text, log
 
 
 def test_replay_from_a_later_step(short_run, tmp_path):

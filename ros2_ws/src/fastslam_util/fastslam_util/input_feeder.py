@@ -104,6 +104,7 @@ class InputFeeder(Node):
         self.first_step_at = None
         self.running = False
         self.finished = False
+        self.exit_status = None  # set by finish(): the node ends (fastslam_util.node)
         self.ready_signal = not self.value('wait_for_recorder')
         self.steps_published = 0
         self.step_allowed = True  # synchronous mode under a rate cap: the cap allows a step
@@ -183,6 +184,7 @@ class InputFeeder(Node):
         if missing:
             self.get_logger().error(f'giving up after {timeout_s} s waiting for {", ".join(missing)}')
             self.finish(success=False)
+            return
         self.running = True
         self.first_step_at = self.last_progress_at = time.monotonic()
         self.get_logger().info(
@@ -215,6 +217,7 @@ class InputFeeder(Node):
                 return  # let the robots finish the last step
             self.write_timing()
             self.finish(success=True)
+            return
         self.last_step = self.publish_next_step()
         now = time.monotonic()
         self.lockstep.published(self.last_step, now)
@@ -295,7 +298,8 @@ class InputFeeder(Node):
                 json.dump(timing, timing_file)
 
     def finish(self, success):
-        """Exit once every subscriber (a lagging recorder) acknowledged what was sent.
+        """End the node (``exit_status``, see fastslam_util.node) once every subscriber (a
+        lagging recorder) acknowledged what was sent.
 
         A writer's unacknowledged samples die with its process: without this wait a
         recorder behind on the feeder's many odometry and ground-truth messages lost the
@@ -303,7 +307,7 @@ class InputFeeder(Node):
         """
         self.finished = True
         wait_for_acknowledgements(self, ACK_TIMEOUT_S)
-        raise SystemExit(0 if success else 1)
+        self.exit_status = 0 if success else 1
 
 
 def run_feeder(node_class, args, prog, description, expected_errors):

@@ -4,7 +4,8 @@ SIGINT and SIGTERM are handled here, not by rclpy, whose handler shuts the conte
 at once: what a lagging subscriber (a recorder) has not acknowledged yet would die with
 the process. So a node stops spinning at the first signal, waits up to ``ACK_TIMEOUT_S``
 for its subscribers to acknowledge what it sent, and exits 0. A node that ends itself
-(a feeder after its last step) raises ``SystemExit`` with its status from a callback.
+(a feeder after its last step) sets its ``exit_status`` in a callback: the loop ends there
+(a ``SystemExit`` from a callback would be logged as a fatal error by the executor).
 
 With ``FASTSLAM_PROFILE_DIR`` set, the spin loop runs under cProfile, timed by the main
 thread's CPU time, and its statistics go to ``<dir>/<node's full name>.prof`` at exit, with
@@ -130,14 +131,15 @@ def run_node(node_class, args=None, *, prog, description, epilog=None, expected_
     profile = SpinProfile.from_environment(node)
     try:
         with profile:
-            while not stop.count:
+            while not stop.count and getattr(node, 'exit_status', None) is None:
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-        if after_stop is not None:
-            after_stop(node, executor, lambda: stop.count > 1)
-        if ack_timeout_s > 0:
-            wait_for_acknowledgements(node, ack_timeout_s)
-    except SystemExit as done:
-        status = done.code
+        if getattr(node, 'exit_status', None) is not None:
+            status = node.exit_status
+        else:
+            if after_stop is not None:
+                after_stop(node, executor, lambda: stop.count > 1)
+            if ack_timeout_s > 0:
+                wait_for_acknowledgements(node, ack_timeout_s)
     except ExternalShutdownException:
         pass
     finally:
