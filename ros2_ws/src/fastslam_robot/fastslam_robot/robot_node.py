@@ -520,10 +520,8 @@ class FastSlamNode(Node):
             health.error('the broker is silent: going on alone')
         if rejected.get('observation_queue_overflow'):
             health.error('observations overflow the queue: no odometry reaches them')
-        if behind >= ERROR_STEPS_BEHIND:
-            health.error(f'{behind} steps behind (observation sets waiting for odometry)')
-        elif behind >= WARN_STEPS_BEHIND:
-            health.warn(f'{behind} steps behind (observation sets waiting for odometry)')
+        health.at_least(behind, WARN_STEPS_BEHIND, ERROR_STEPS_BEHIND,
+                        'steps behind (observation sets waiting for odometry)')
         if rejected:
             health.warn(f'rejected {rejected.total()} input(s): {counts_text(rejected)}')
         if timeouts:

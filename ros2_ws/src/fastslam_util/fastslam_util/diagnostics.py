@@ -45,6 +45,14 @@ class Health:
         self.level = max(self.level, level)
         self.reasons.append((level, text))
 
+    def at_least(self, count, warn_at, error_at, text):
+        """WARN when ``count`` reaches ``warn_at``, ERROR at ``error_at``: ``text`` after
+        the count."""
+        if count >= error_at:
+            self.error(f'{count} {text}')
+        elif count >= warn_at:
+            self.warn(f'{count} {text}')
+
     def value(self, key, value):
         self.values[key] = value
 

@@ -1,4 +1,4 @@
-"""The shared node plumbing: conversions, QoS, descriptors, the log throttle, main()."""
+"""The shared node plumbing: conversions, QoS, descriptors, the log throttle, main(), health."""
 import math
 import subprocess
 import sys
@@ -9,7 +9,7 @@ import pytest
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
-from fastslam_util import conversions, node, parameters, qos
+from fastslam_util import conversions, diagnostics, node, parameters, qos
 
 
 @pytest.mark.parametrize('seconds', [0.0, 1.0, 12.5, 1e-9, 1234567.000000001, 1.9999999996])
@@ -71,3 +71,15 @@ def test_a_node_main_answers_help_without_starting_ros():
                             timeout=60)
     assert result.returncode == 0, result.stderr
     assert 'usage: some_node' in result.stdout and 'What it does.' in result.stdout
+
+
+def test_health_is_as_bad_as_its_worst_reason_and_says_the_worst_first():
+    health = diagnostics.Health()
+    health.at_least(3, 10, 100, 'steps behind')
+    assert health.level == diagnostics.OK and health.message('fine') == 'fine'
+    health.at_least(10, 10, 100, 'steps behind')
+    health.warn('no odometry yet')
+    assert health.level == diagnostics.WARN
+    health.at_least(100, 10, 100, 'sets waiting')
+    assert health.level == diagnostics.ERROR
+    assert health.message('fine') == '100 sets waiting; 10 steps behind; no odometry yet'

@@ -254,10 +254,8 @@ class LandmarkBrokerNode(Node):
             health.error(f'every robot is stale: {", ".join(stale)}')
         elif stale:
             health.warn(f'stale robots (left out of fusion): {", ".join(stale)}')
-        if behind >= ERROR_STEPS_BEHIND:
-            health.error(f'{behind} steps behind (reported, not fused)')
-        elif behind >= WARN_STEPS_BEHIND:
-            health.warn(f'{behind} steps behind (reported, not fused)')
+        health.at_least(behind, WARN_STEPS_BEHIND, ERROR_STEPS_BEHIND,
+                        'steps behind (reported, not fused)')
         if rejected:
             health.warn(f'rejected {rejected.total()} estimate(s): {counts_text(rejected)}')
         if timeouts:
