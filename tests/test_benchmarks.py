@@ -41,7 +41,7 @@ FUSION_LOOP_LINES = [
 ]
 RECORDER_LINES = [
     rf'{re.escape(payload)} +published 500 at +{NUMBER}/s: recorded 500 \(0 lost\), '
-    rf'wall rate +{NUMBER}/s, CPU rate +{NUMBER}/s'
+    rf'wall rate +{NUMBER}/s, CPU rate +({NUMBER}/s|>{NUMBER}/s \(under one clock tick\))'
     for payload in ('Clock (12 B)', 'Odometry (~700 B)', 'PoseArray (100 poses, ~5.6 kB)')]
 BAG_LOAD_LINES = [
     rf'bench_bag_load: load average {NUMBER} on \d+ CPUs',

@@ -94,10 +94,14 @@ def bench(payload, msgtype, message, args, workdir, env):
     node.destroy_node()
     log_times = [log_time for _, _, log_time, _ in read_messages(bag)]
     span_s = (log_times[-1] - log_times[0]) * 1e-9
+    # /proc counts CPU time in clock ticks: a few small messages may take less than one.
+    tick_s = 1.0 / os.sysconf('SC_CLK_TCK')
+    cpu_s = cpu_end - cpu_start
+    cpu_rate = (f'{len(log_times) / cpu_s:6.0f}/s' if cpu_s > 0
+                else f'>{len(log_times) / tick_s:.0f}/s (under one clock tick)')
     print(f'{payload:32s} published {args.messages} at {args.messages / publish_s:6.0f}/s: '
           f'recorded {len(log_times)} ({args.messages - len(log_times)} lost), '
-          f'wall rate {len(log_times) / span_s:6.0f}/s, '
-          f'CPU rate {len(log_times) / (cpu_end - cpu_start):6.0f}/s', flush=True)
+          f'wall rate {len(log_times) / span_s:6.0f}/s, CPU rate {cpu_rate}', flush=True)
 
 
 def main():
