@@ -25,13 +25,12 @@ import sys
 import time
 from pathlib import Path
 
-from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 
 from fastslam_util.conversions import seconds_to_stamp
 from fastslam_util.input_feeder import InputFeeder, run_feeder
 from fastslam_util.parameters import StringList, descriptor
-from fastslam_util.tf import transform_message
+from fastslam_util.tf import tf_message_cdr
 
 from .bag_io import BagError
 from .replay import INPUTS, LoadProgress, ReplaySteps, odometry_transform
@@ -87,14 +86,10 @@ class BagPlayerNode(InputFeeder):
         k = self.steps_published
         self.clock_pub.publish(Clock(clock=seconds_to_stamp(float(self.replay.step_stamps_s[k]))))
         group = self.replay.group(k)
-        transforms = []
-        if self.tf_pub is not None:
-            for _, kind, raw in group:
-                if kind == 'odom':
-                    frame, child, (sec, nanosec), pose = odometry_transform(raw)
-                    transforms.append(transform_message(frame, child,
-                                                        Time(sec=sec, nanosec=nanosec), pose))
-        self.publish_odometry_tf(transforms)
+        if self.tf_pub is not None:  # serialised directly: up to hundreds of transforms a step
+            transforms = [odometry_transform(raw) for _, kind, raw in group if kind == 'odom']
+            if transforms:
+                self.tf_pub.publish(tf_message_cdr(transforms))
         for robot, kind, raw in group:
             self.pubs[robot][INPUTS.index(kind)].publish(raw)
         return int(self.replay.step_ids[k])

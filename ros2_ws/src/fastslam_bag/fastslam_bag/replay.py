@@ -7,7 +7,6 @@ step's messages are read back from the bag as the player publishes them. A 33 MB
 bag (``tools/bench_bag_load.py`` measures it).
 """
 import collections
-import math
 import struct
 import time
 
@@ -71,15 +70,15 @@ def odometry_child_frame(data):
 
 
 def odometry_transform(data):
-    """``(frame, child frame, (sec, nanosec), (x, y, yaw))`` of a CDR-serialised
-    ``nav_msgs/Odometry``: the stamp first, the two frame strings, then the pose's position
-    and orientation as seven float64, 8-aligned."""
+    """``(frame, child frame, (sec, nanosec), position (x, y, z), orientation (x, y, z, w))``
+    of a CDR-serialised ``nav_msgs/Odometry``: the stamp first, the two frame strings, then
+    the pose's position and orientation as seven float64, 8-aligned (what
+    fastslam_util.tf.tf_message_cdr takes)."""
     order, (frame, child), position = _cdr_strings(data, 2)
     sec, nanosec = struct.unpack_from(f'{order}iI', data, 4)
     position = (position + 7) & ~7
-    x, y, _, qx, qy, qz, qw = struct.unpack_from(f'{order}7d', data, 4 + position)
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return frame, child, (sec, nanosec), (x, y, yaw)
+    values = struct.unpack_from(f'{order}7d', data, 4 + position)
+    return frame, child, (sec, nanosec), values[:3], values[3:]
 
 
 class ReplaySteps:

@@ -3,9 +3,11 @@ each robot's filter, ``<robot>/odom -> <robot>/base_link`` from whoever plays th
 driver (the simulator, the bag player).
 
 Planar poses ``(x [m], y [m], th [rad])`` throughout; :func:`odometry_correction` is plain
-arithmetic, the builders return rclpy messages.
+arithmetic, the builders return rclpy messages, and :func:`tf_message_cdr` the serialised
+message itself (for a publisher that sends many transforms a step, the bag player).
 """
 import math
+import struct
 
 from geometry_msgs.msg import Quaternion, TransformStamped
 from std_msgs.msg import Header
@@ -52,3 +54,28 @@ def transform_message(parent, child, stamp, pose) -> TransformStamped:
 
 def tf_message(transforms) -> TFMessage:
     return TFMessage(transforms=list(transforms))
+
+
+def _cdr_string(buffer, text):
+    """Append a CDR string (uint32 length with the NUL, 4-aligned) to ``buffer``."""
+    buffer.extend(b'\0' * (-len(buffer) % 4))
+    data = text.encode()
+    buffer.extend(struct.pack('<I', len(data) + 1))
+    buffer.extend(data)
+    buffer.append(0)
+
+
+def tf_message_cdr(transforms) -> bytes:
+    """``tf2_msgs/msg/TFMessage`` serialised as rclpy serialises it (plain CDR,
+    little-endian) from ``(parent, child, (sec, nanosec), translation (x, y, z), rotation
+    (x, y, z, w))`` tuples: what building and serialising the message would give, without
+    building it. Alignment counts from after the 4-byte encapsulation header."""
+    body = bytearray(struct.pack('<I', len(transforms)))
+    for parent, child, (sec, nanosec), translation, rotation in transforms:
+        body.extend(b'\0' * (-len(body) % 4))
+        body.extend(struct.pack('<iI', sec, nanosec))
+        _cdr_string(body, parent)
+        _cdr_string(body, child)
+        body.extend(b'\0' * (-len(body) % 8))
+        body.extend(struct.pack('<7d', *translation, *rotation))
+    return b'\0\1\0\0' + bytes(body)

@@ -1,4 +1,5 @@
-"""The shared node plumbing: conversions, QoS, descriptors, the log throttle, main(), health."""
+"""The shared node plumbing: conversions, QoS, descriptors, the log throttle, main(), health,
+the serialised transforms."""
 import math
 import subprocess
 import sys
@@ -9,7 +10,7 @@ import pytest
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
-from fastslam_util import conversions, diagnostics, node, parameters, qos
+from fastslam_util import conversions, diagnostics, node, parameters, qos, tf
 
 
 @pytest.mark.parametrize('seconds', [0.0, 1.0, 12.5, 1e-9, 1234567.000000001, 1.9999999996])
@@ -83,3 +84,26 @@ def test_health_is_as_bad_as_its_worst_reason_and_says_the_worst_first():
     health.at_least(100, 10, 100, 'sets waiting')
     assert health.level == diagnostics.ERROR
     assert health.message('fine') == '100 sets waiting; 10 steps behind; no odometry yet'
+
+
+@pytest.mark.parametrize('frames', [[], [('map', 'r1/odom')],
+                                    [('robot1/odom', 'robot1/base_link'), ('o', 'b'),
+                                     ('a_longer_frame', 'x'), ('abc', 'abcd')]])
+def test_serialised_transforms_are_what_rclpy_serialises(frames):
+    from rclpy.serialization import deserialize_message, serialize_message
+    from tf2_msgs.msg import TFMessage
+    transforms = [(parent, child, (1700000000 + i, 123456789 * i % 10**9),
+                   (1.5 * i, -2.25, 0.0), (0.0, 0.0, math.sin(0.3 * i), math.cos(0.3 * i)))
+                  for i, (parent, child) in enumerate(frames)]
+    messages = []
+    for parent, child, (sec, nanosec), translation, rotation in transforms:
+        message = tf.transform_message(parent, child, Time(sec=sec, nanosec=nanosec), (0, 0, 0))
+        message.transform.translation.x, message.transform.translation.y, \
+            message.transform.translation.z = translation
+        r = message.transform.rotation
+        r.x, r.y, r.z, r.w = rotation
+        messages.append(message)
+    data, expected = tf.tf_message_cdr(transforms), tf.tf_message(messages)
+    # Equal but for the padding, which rclpy leaves uninitialised.
+    assert deserialize_message(data, TFMessage) == expected
+    assert len(data) == len(serialize_message(expected))
