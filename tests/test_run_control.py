@@ -18,10 +18,10 @@ import pytest
 import yaml
 from fastslam_bag.bag_io import (BagIndex, read_messages, read_raw_messages, topic_counts,
                                  typestore_with_workspace_types)
-from fastslam_bag.replay import (INPUTS, ReplaySteps, is_input_topic, observation_step,
-                                 odometry_transform)
+from fastslam_bag.replay import INPUTS, ReplaySteps, is_input_topic, observation_step
 from fastslam_bringup.launcher import executable
 from fastslam_mrclam import import_mrclam
+from fastslam_util.cdr import odometry_fields
 from fastslam_util.conversions import stamp_to_nanoseconds
 from rosbags.rosbag2 import StoragePlugin, Writer
 from run_helpers import run_scenario
@@ -132,13 +132,13 @@ def test_the_index_reads_header_stamps_and_steps_from_the_raw_bytes(short_run):
     raw = {bytes(data) for _, _, data, _ in read_raw_messages(run, ['/robot1/pose'])}
     pose_rows = np.flatnonzero(index.topic == index.topics.index('/robot1/pose'))
     assert {index.data(int(row)) for row in pose_rows} == raw
-    # The player's transform of an odometry message, from its bytes alone.
+    # An odometry message's fields (what the player's transforms and a robot take), from
+    # its bytes alone.
     for _, _, data, message in read_raw_messages(run, ['/robot1/odom'], decode=lambda topic: True):
         pose = message.pose.pose
-        assert odometry_transform(bytes(data)) == (
-            message.header.frame_id, message.child_frame_id,
-            (message.header.stamp.sec, message.header.stamp.nanosec),
-            (pose.position.x, pose.position.y, pose.position.z),
+        assert odometry_fields(bytes(data)) == (
+            message.header.frame_id, message.child_frame_id, message.header.stamp.sec,
+            message.header.stamp.nanosec, (pose.position.x, pose.position.y, pose.position.z),
             (pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w))
 
 

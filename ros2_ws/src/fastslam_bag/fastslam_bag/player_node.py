@@ -28,12 +28,13 @@ from pathlib import Path
 from rosgraph_msgs.msg import Clock
 
 from fastslam_util.conversions import seconds_to_stamp
+from fastslam_util.cdr import odometry_fields
 from fastslam_util.input_feeder import InputFeeder, run_feeder
 from fastslam_util.parameters import StringList, descriptor
 from fastslam_util.tf import tf_message_cdr
 
 from .bag_io import BagError
-from .replay import INPUTS, LoadProgress, ReplaySteps, odometry_transform
+from .replay import INPUTS, LoadProgress, ReplaySteps
 
 PLAYER_PARAMETERS = [
     ('bag', '', descriptor('Bag folder (rosbag2, MCAP) to replay')),
@@ -87,7 +88,7 @@ class BagPlayerNode(InputFeeder):
         self.clock_pub.publish(Clock(clock=seconds_to_stamp(float(self.replay.step_stamps_s[k]))))
         group = self.replay.group(k)
         if self.tf_pub is not None:  # serialised directly: up to hundreds of transforms a step
-            transforms = [odometry_transform(raw) for _, kind, raw in group if kind == 'odom']
+            transforms = [odometry_fields(raw) for _, kind, raw in group if kind == 'odom']
             if transforms:
                 self.tf_pub.publish(tf_message_cdr(transforms))
         for robot, kind, raw in group:

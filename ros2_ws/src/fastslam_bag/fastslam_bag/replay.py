@@ -11,6 +11,7 @@ import struct
 import time
 
 import numpy as np
+from fastslam_util.cdr import odometry_fields, stamped_strings
 from fastslam_util.observation_rules import ObservationSequence
 
 from .bag_io import BagError, BagIndex
@@ -30,31 +31,11 @@ def is_input_topic(topic):
     return topic == TRUE_MAP_TOPIC or (len(parts) == 3 and not parts[0] and parts[2] in INPUTS)
 
 
-def _cdr_strings(data, count):
-    """The first ``count`` strings after a CDR message's header stamp, and where they end.
-
-    After the encapsulation header (4 bytes) and the stamp (8): each string a uint32 length
-    (4-aligned, the terminating NUL included) and its bytes (XCDR1, as Fast DDS and rosbag2
-    write it). Positions are relative to the end of the encapsulation header.
-    """
-    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
-        raise ValueError('not plain CDR (XCDR1) data')
-    order = '<' if data[1] == 1 else '>'
-    position, strings = 8, []
-    for _ in range(count):
-        position = (position + 3) & ~3
-        (length,) = struct.unpack_from(f'{order}I', data, 4 + position)
-        text = bytes(data[4 + position + 4:4 + position + 4 + length])
-        strings.append(text.rstrip(b'\0').decode('utf-8', errors='replace'))
-        position += 4 + length
-    return order, strings, position
-
-
 def observation_header(data):
     """``(step, frame_id, robot_id)`` of a CDR-serialised
     ``fastslam_msgs/LandmarkObservationArray``: header (stamp, frame_id), robot_id, then the
     uint64 step, 8-aligned."""
-    order, (frame_id, robot_id), position = _cdr_strings(data, 2)
+    order, (frame_id, robot_id), position = stamped_strings(data, 2)
     position = (position + 7) & ~7
     return struct.unpack_from(f'{order}Q', data, 4 + position)[0], frame_id, robot_id
 
@@ -62,23 +43,6 @@ def observation_header(data):
 def observation_step(data):
     """The ``step`` of a CDR-serialised ``fastslam_msgs/LandmarkObservationArray``."""
     return observation_header(data)[0]
-
-
-def odometry_child_frame(data):
-    """``child_frame_id`` of a CDR-serialised ``nav_msgs/Odometry`` (after its header)."""
-    return _cdr_strings(data, 2)[1][1]
-
-
-def odometry_transform(data):
-    """``(frame, child frame, (sec, nanosec), position (x, y, z), orientation (x, y, z, w))``
-    of a CDR-serialised ``nav_msgs/Odometry``: the stamp first, the two frame strings, then
-    the pose's position and orientation as seven float64, 8-aligned (what
-    fastslam_util.tf.tf_message_cdr takes)."""
-    order, (frame, child), position = _cdr_strings(data, 2)
-    sec, nanosec = struct.unpack_from(f'{order}iI', data, 4)
-    position = (position + 7) & ~7
-    values = struct.unpack_from(f'{order}7d', data, 4 + position)
-    return frame, child, (sec, nanosec), values[:3], values[3:]
 
 
 class ReplaySteps:
@@ -219,7 +183,7 @@ class ReplaySteps:
         base_frames = {}
         for robot in self.robots:
             odometry = rows[(robots == robot) & (kinds == INPUTS.index('odom'))]
-            base_frames[robot] = (odometry_child_frame(index.data(int(odometry[0])))
+            base_frames[robot] = (odometry_fields(index.data(int(odometry[0]))).child_frame_id
                                   if odometry.size else f'{robot}/base_link')
         sequences = {robot: ObservationSequence(robot, base_frames[robot])
                      for robot in self.robots}

@@ -30,6 +30,7 @@ from fastslam_sim.core.models import motion_step
 from fastslam_sim.core.scenario import load_scenario, robot_filter_seed, shipped_scenario_path
 from fastslam_sim.core.world import World
 from landmark_broker.core.broker import BrokerConfig, LandmarkBroker
+from rclpy.serialization import serialize_message
 from std_msgs.msg import Header
 
 from . import evaluation
@@ -161,7 +162,7 @@ def scenario_run(scenario_name, seed, particles=100, strategy='covariance_inters
 def _odometry_sample(pose, control, period):
     """The pose a robot reads from the simulator's odometry message of ``pose``."""
     message = sim_conversions.odometry_message(pose, control, period, Header(), '')
-    return robot_conversions.odometry_sample(message)[1]
+    return robot_conversions.odometry_sample(serialize_message(message))[2]
 
 
 def _scenario_steps(scenario, world):

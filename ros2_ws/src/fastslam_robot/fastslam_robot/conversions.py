@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 from fastslam_msgs.msg import LandmarkEstimate, LandmarkEstimateArray
+from fastslam_util.cdr import odometry_fields
 # Shared with the other packages (and re-exported for the node).
 from fastslam_util.conversions import pose_message, quaternion_of_yaw, stamp_to_seconds, yaw_of
 from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Quaternion
@@ -25,11 +26,19 @@ def is_unit_quaternion(q: Quaternion) -> bool:
     return abs(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w - 1.0) <= QUATERNION_NORM_TOLERANCE
 
 
-def odometry_sample(msg):
-    """``(stamp [s], (x, y, th))`` of a ``nav_msgs/Odometry`` message."""
-    pose = msg.pose.pose
-    return stamp_to_seconds(msg.header.stamp), (pose.position.x, pose.position.y,
-                                                 yaw_of(pose.orientation))
+def odometry_sample(data: bytes):
+    """``(fields, stamp [s], (x, y, th))`` of a serialised ``nav_msgs/Odometry``
+    (fastslam_util.cdr.OdometryFields: read from the bytes, as building the message costs
+    more than the filter's use of it, at tens of samples a step on real data).
+
+    Raises
+    ------
+    ValueError
+        Bytes that are not a serialised odometry message.
+    """
+    fields = odometry_fields(data)
+    return fields, fields.sec + fields.nanosec * 1e-9, (fields.position[0], fields.position[1],
+                                                       yaw_of(fields.orientation))
 
 
 def observations_from_message(msg) -> Observations:

@@ -19,6 +19,7 @@ import sys
 import time
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, RobotStatus
 from fastslam_util.diagnostics import DiagnosticsPublisher, Health, counts_text
 from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
@@ -226,7 +227,7 @@ class FastSlamNode(Node):
                 LandmarkEstimateArray, ESTIMATES_TOPIC, STREAM_QOS)
             self.fused_sub = self.create_subscription(
                 LandmarkEstimateArray, FUSED_TOPIC, self.on_fused, FUSED_INPUT_QOS)
-        self.create_subscription(Odometry, 'odom', self.on_odometry, INPUT_QOS)
+        self.create_subscription(Odometry, 'odom', self.on_odometry, INPUT_QOS, raw=True)
         self.create_subscription(LandmarkObservationArray, 'landmark_observations',
                                  self.on_observations, INPUT_QOS)
         # Wall-time timeouts need a steady clock: simulated time stands still while waiting.
@@ -249,14 +250,19 @@ class FastSlamNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         return now_ns > 0 and stamp > now_ns * 1e-9 + self.max_stamp_lead_s
 
-    def on_odometry(self, msg):
-        stamp, pose = conversions.odometry_sample(msg)
-        if msg.child_frame_id != self.base_frame or msg.header.frame_id != self.odom_frame:
-            self.reject('odometry_wrong_frame', f'frame {msg.header.frame_id!r}, child frame '
+    def on_odometry(self, data):
+        """An odometry sample, as serialised bytes (conversions.odometry_sample)."""
+        try:
+            msg, stamp, pose = conversions.odometry_sample(data)
+        except ValueError as error:
+            self.reject('odometry_malformed', error)
+            return
+        if msg.child_frame_id != self.base_frame or msg.frame_id != self.odom_frame:
+            self.reject('odometry_wrong_frame', f'frame {msg.frame_id!r}, child frame '
                         f'{msg.child_frame_id!r}')
             return
-        if not conversions.is_unit_quaternion(msg.pose.pose.orientation):
-            self.reject('odometry_orientation_invalid', f'{msg.pose.pose.orientation}')
+        if not conversions.is_unit_quaternion(msg.orientation):
+            self.reject('odometry_orientation_invalid', f'{msg.orientation}')
             return
         if self.ahead_of_clock(stamp):
             self.reject('odometry_stamp_in_future', f'stamp {stamp}')
@@ -266,7 +272,7 @@ class FastSlamNode(Node):
         except InvalidInputError as error:
             self.reject(error.reason, error)
             return
-        self.latest_odometry_time = msg.header.stamp
+        self.latest_odometry_time = Time(sec=msg.sec, nanosec=msg.nanosec)
         if self.slam is None:
             self.slam = FastSlam(self.config, rng=self.rng,
                                  initial_pose=self.initial_pose or pose)

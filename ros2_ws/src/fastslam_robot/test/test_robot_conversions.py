@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+import pytest
 from builtin_interfaces.msg import Time
 from fastslam_msgs.msg import LandmarkEstimate, LandmarkEstimateArray, LandmarkObservation
 from fastslam_msgs.msg import LandmarkObservationArray
@@ -9,6 +10,7 @@ from fastslam_robot import conversions
 from fastslam_robot.core import LandmarkEstimates
 from geometry_msgs.msg import Quaternion
 from nav_msgs.msg import Odometry
+from rclpy.serialization import serialize_message
 from std_msgs.msg import Header
 
 
@@ -42,9 +44,20 @@ def test_odometry_yaw_and_stamp():
     msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 500_000_000
     msg.pose.pose.position.x, msg.pose.pose.position.y = 1.5, -2.0
     msg.pose.pose.orientation = conversions.quaternion_of_yaw(-2.5)
-    stamp, (x, y, th) = conversions.odometry_sample(msg)
+    msg.header.frame_id, msg.child_frame_id = 'robot1/odom', 'robot1/base_link'
+    fields, stamp, (x, y, th) = conversions.odometry_sample(serialize_message(msg))
     assert stamp == 12.5 and (x, y) == (1.5, -2.0)
     assert math.isclose(th, -2.5, abs_tol=1e-12)
+    assert (fields.frame_id, fields.child_frame_id) == ('robot1/odom', 'robot1/base_link')
+    assert fields.orientation == (msg.pose.pose.orientation.x, msg.pose.pose.orientation.y,
+                                  msg.pose.pose.orientation.z, msg.pose.pose.orientation.w)
+
+
+@pytest.mark.parametrize('data', [b'', b'\x00\x01\x00\x00', b'\x00\x07\x00\x00' + bytes(100),
+                                  b'\x00\x01\x00\x00' + bytes(8) + b'\xff\xff\xff\x0f'])
+def test_bytes_that_are_no_odometry_are_a_clear_error(data):
+    with pytest.raises(ValueError):
+        conversions.odometry_sample(data)
 
 
 def test_stamp_to_seconds():

@@ -67,11 +67,12 @@ def _cdr_string(buffer, text):
 
 def tf_message_cdr(transforms) -> bytes:
     """``tf2_msgs/msg/TFMessage`` serialised as rclpy serialises it (plain CDR,
-    little-endian) from ``(parent, child, (sec, nanosec), translation (x, y, z), rotation
-    (x, y, z, w))`` tuples: what building and serialising the message would give, without
-    building it. Alignment counts from after the 4-byte encapsulation header."""
+    little-endian) from ``(parent, child, sec, nanosec, translation (x, y, z), rotation
+    (x, y, z, w))`` tuples (as fastslam_util.cdr.OdometryFields: an odometry sample's
+    transform), without building the message. Alignment counts from after the 4-byte
+    encapsulation header."""
     body = bytearray(struct.pack('<I', len(transforms)))
-    for parent, child, (sec, nanosec), translation, rotation in transforms:
+    for parent, child, sec, nanosec, translation, rotation in transforms:
         body.extend(b'\0' * (-len(body) % 4))
         body.extend(struct.pack('<iI', sec, nanosec))
         _cdr_string(body, parent)

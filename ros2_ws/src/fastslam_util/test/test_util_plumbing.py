@@ -92,11 +92,11 @@ def test_health_is_as_bad_as_its_worst_reason_and_says_the_worst_first():
 def test_serialised_transforms_are_what_rclpy_serialises(frames):
     from rclpy.serialization import deserialize_message, serialize_message
     from tf2_msgs.msg import TFMessage
-    transforms = [(parent, child, (1700000000 + i, 123456789 * i % 10**9),
+    transforms = [(parent, child, 1700000000 + i, 123456789 * i % 10**9,
                    (1.5 * i, -2.25, 0.0), (0.0, 0.0, math.sin(0.3 * i), math.cos(0.3 * i)))
                   for i, (parent, child) in enumerate(frames)]
     messages = []
-    for parent, child, (sec, nanosec), translation, rotation in transforms:
+    for parent, child, sec, nanosec, translation, rotation in transforms:
         message = tf.transform_message(parent, child, Time(sec=sec, nanosec=nanosec), (0, 0, 0))
         message.transform.translation.x, message.transform.translation.y, \
             message.transform.translation.z = translation

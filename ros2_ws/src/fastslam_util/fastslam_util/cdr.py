@@ -1,0 +1,64 @@
+"""Fields read straight from CDR bytes, where building the whole rclpy message would cost
+more than the work done with it: the bag player's index and transforms (hundreds of
+thousands of messages), a robot's odometry (tens of samples per step on real data).
+
+Plain CDR (XCDR1) as Fast DDS and rosbag2 write it: a 4-byte encapsulation header (its
+second byte says the byte order), then the fields, each aligned to its size counted from
+after that header; a string is a uint32 length (with the terminating NUL) and its bytes.
+"""
+import collections
+import struct
+
+Quaternion = collections.namedtuple('Quaternion', ('x', 'y', 'z', 'w'))
+# The leading fields of nav_msgs/Odometry; the order tf.tf_message_cdr takes a transform in.
+OdometryFields = collections.namedtuple(
+    'OdometryFields', ('frame_id', 'child_frame_id', 'sec', 'nanosec', 'position', 'orientation'))
+
+
+def stamped_strings(data, count):
+    """``(byte order, the first count strings after a header's stamp, where they end)`` of a
+    message that starts with a ``std_msgs/Header``; the position is relative to the end of
+    the encapsulation header.
+
+    Raises
+    ------
+    ValueError
+        Not plain CDR, or too short.
+    """
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        raise ValueError('not plain CDR (XCDR1) data')
+    order = '<' if data[1] == 1 else '>'
+    position, strings = 8, []
+    try:
+        for _ in range(count):
+            position = (position + 3) & ~3
+            (length,) = struct.unpack_from(f'{order}I', data, 4 + position)
+            if 4 + position + 4 + length > len(data):
+                raise ValueError('a string runs past the end of the data')
+            text = bytes(data[4 + position + 4:4 + position + 4 + length])
+            strings.append(text.rstrip(b'\0').decode('utf-8', errors='replace'))
+            position += 4 + length
+    except struct.error as error:
+        raise ValueError(f'truncated CDR data: {error}') from None
+    return order, strings, position
+
+
+def odometry_fields(data):
+    """:data:`OdometryFields` of a serialised ``nav_msgs/Odometry``: the header (stamp,
+    frame), the child frame, and the pose's position and orientation (seven float64,
+    8-aligned).
+
+    Raises
+    ------
+    ValueError
+        Not plain CDR, or too short.
+    """
+    order, (frame_id, child_frame_id), position = stamped_strings(data, 2)
+    position = (position + 7) & ~7
+    try:
+        sec, nanosec = struct.unpack_from(f'{order}iI', data, 4)
+        values = struct.unpack_from(f'{order}7d', data, 4 + position)
+    except struct.error as error:
+        raise ValueError(f'truncated CDR data: {error}') from None
+    return OdometryFields(frame_id, child_frame_id, sec, nanosec, values[:3],
+                          Quaternion(*values[3:]))
