@@ -1,6 +1,10 @@
 """The one module that knows both ROS messages and the FastSLAM core's numpy types.
 
 Everything here is a plain function of messages and arrays: no node, no ``rclpy.init()``.
+The builders of the per-step outputs take the message they returned last time (``msg``)
+and fill it again: a generated message's constructor builds every nested field's default
+first, so building a pose or marker anew costs tens of times more than setting its fields
+(publishing serialises the message at once, so it can be refilled after).
 """
 import math
 
@@ -8,7 +12,7 @@ import numpy as np
 from fastslam_msgs.msg import LandmarkEstimate, LandmarkEstimateArray
 # Shared with the other packages (and re-exported for the node).
 from fastslam_util.conversions import pose_message, quaternion_of_yaw, stamp_to_seconds, yaw_of
-from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Quaternion
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Quaternion
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -62,27 +66,43 @@ def pose_stamped_message(mean, header: Header) -> PoseStamped:
     return PoseStamped(header=header, pose=pose_message(mean))
 
 
-def particle_cloud_message(poses, header: Header) -> PoseArray:
-    """Particle poses ``(N, 3)`` as ``geometry_msgs/PoseArray``."""
+def particle_cloud_message(poses, header: Header, msg: PoseArray = None) -> PoseArray:
+    """Particle poses ``(N, 3)`` as ``geometry_msgs/PoseArray`` (``msg`` refilled if given)."""
+    msg = PoseArray() if msg is None else msg
+    msg.header = header
     half = 0.5 * poses[:, 2]
-    sin_half, cos_half = np.sin(half).tolist(), np.cos(half).tolist()
-    return PoseArray(header=header, poses=[
-        Pose(position=Point(x=x, y=y), orientation=Quaternion(z=s, w=c))
-        for (x, y), s, c in zip(poses[:, :2].tolist(), sin_half, cos_half)])
+    _resize(msg.poses, len(poses), Pose)
+    for pose, x, y, sin_half, cos_half in zip(msg.poses, poses[:, 0].tolist(),
+                                              poses[:, 1].tolist(), np.sin(half).tolist(),
+                                              np.cos(half).tolist()):
+        position, orientation = pose.position, pose.orientation
+        position.x, position.y = x, y
+        orientation.z, orientation.w = sin_half, cos_half
+    return msg
 
 
 def landmark_estimates_message(estimates, header: Header, source: str, step: int,
-                               contributing_robots=()) -> LandmarkEstimateArray:
-    """Core ``LandmarkEstimates`` as ``fastslam_msgs/LandmarkEstimateArray``."""
+                               contributing_robots=(),
+                               msg: LandmarkEstimateArray = None) -> LandmarkEstimateArray:
+    """Core ``LandmarkEstimates`` as ``fastslam_msgs/LandmarkEstimateArray`` (``msg``
+    refilled if given)."""
+    msg = LandmarkEstimateArray() if msg is None else msg
+    msg.header, msg.source, msg.step = header, source, step
     robots = list(contributing_robots)
-    landmarks = [
-        LandmarkEstimate(landmark_id=landmark_id, x=mean[0], y=mean[1],
-                         covariance=covariance.ravel(), observation_count=count,
-                         contributing_robots=robots)
-        for landmark_id, mean, covariance, count in zip(
-            estimates.ids.tolist(), estimates.means.tolist(), estimates.covariances,
-            estimates.observation_counts.tolist())]
-    return LandmarkEstimateArray(header=header, source=source, step=step, landmarks=landmarks)
+    _resize(msg.landmarks, len(estimates.ids), LandmarkEstimate)
+    for landmark, landmark_id, (x, y), covariance, count in zip(
+            msg.landmarks, estimates.ids.tolist(), estimates.means.tolist(),
+            estimates.covariances.reshape(-1, 4), estimates.observation_counts.tolist()):
+        landmark.landmark_id, landmark.x, landmark.y = landmark_id, x, y
+        landmark.covariance, landmark.observation_count = covariance, count
+        landmark.contributing_robots = robots
+    return msg
+
+
+def _resize(items: list, count: int, make):
+    """Cut ``items`` to ``count`` or extend it with ``make()``."""
+    del items[count:]
+    items.extend(make() for _ in range(count - len(items)))
 
 
 def estimate_arrays(msg):
@@ -115,23 +135,31 @@ def external_estimates(msg):
                landmark.observation_count, tuple(landmark.contributing_robots))
 
 
-def landmark_markers(estimates, header: Header, color=(0.1, 0.4, 0.9)) -> MarkerArray:
-    """Covariance ellipses (flat cylinders, ELLIPSE_SIGMAS wide) and id labels for RViz."""
-    markers = []
-    rgba = ColorRGBA(r=color[0], g=color[1], b=color[2], a=0.5)
-    label_color = ColorRGBA(r=0.1, g=0.1, b=0.1, a=1.0)
-    for landmark_id, mean, covariance in zip(estimates.ids.tolist(), estimates.means,
-                                             estimates.covariances):
-        eigenvalues, eigenvectors = np.linalg.eigh(covariance)
-        major = eigenvectors[:, 1]
-        ellipse = Marker(header=header, ns='covariance', id=landmark_id, type=Marker.CYLINDER,
-                         action=Marker.ADD, color=rgba)
-        ellipse.pose = pose_message((mean[0], mean[1], math.atan2(major[1], major[0])))
-        radii = ELLIPSE_SIGMAS * np.sqrt(np.maximum(eigenvalues[::-1], 0.0))
-        ellipse.scale.x, ellipse.scale.y, ellipse.scale.z = 2 * radii[0], 2 * radii[1], 0.01
-        label = Marker(header=header, ns='ids', id=landmark_id, type=Marker.TEXT_VIEW_FACING,
-                       action=Marker.ADD, text=str(landmark_id), color=label_color)
-        label.pose = pose_message((mean[0] + 0.15, mean[1] + 0.15, 0.0))
+def landmark_markers(estimates, header: Header, color=(0.1, 0.4, 0.9),
+                     msg: MarkerArray = None) -> MarkerArray:
+    """Covariance ellipses (flat cylinders, ELLIPSE_SIGMAS wide) and id labels for RViz
+    (``msg``, from an earlier call with the same color, refilled if given)."""
+    msg = MarkerArray() if msg is None else msg
+    markers = msg.markers
+    del markers[2 * len(estimates.ids):]
+    while len(markers) < 2 * len(estimates.ids):
+        ellipse = Marker(ns='covariance', type=Marker.CYLINDER, action=Marker.ADD,
+                         color=ColorRGBA(r=color[0], g=color[1], b=color[2], a=0.5))
+        ellipse.scale.z = 0.01
+        label = Marker(ns='ids', type=Marker.TEXT_VIEW_FACING, action=Marker.ADD,
+                       color=ColorRGBA(r=0.1, g=0.1, b=0.1, a=1.0))
         label.scale.z = 0.25
         markers += [ellipse, label]
-    return MarkerArray(markers=markers)
+    eigenvalues, eigenvectors = np.linalg.eigh(estimates.covariances)
+    diameters = 2 * (ELLIPSE_SIGMAS * np.sqrt(np.maximum(eigenvalues[:, ::-1], 0.0)))
+    for ellipse, label, landmark_id, (x, y), (major_x, major_y), (major, minor) in zip(
+            markers[0::2], markers[1::2], estimates.ids.tolist(), estimates.means.tolist(),
+            eigenvectors[:, :, 1].tolist(), diameters.tolist()):
+        ellipse.header = label.header = header
+        ellipse.id = label.id = landmark_id
+        ellipse.pose.position.x, ellipse.pose.position.y = x, y
+        ellipse.pose.orientation = quaternion_of_yaw(math.atan2(major_y, major_x))
+        ellipse.scale.x, ellipse.scale.y = major, minor
+        label.text = str(landmark_id)
+        label.pose.position.x, label.pose.position.y = x + 0.15, y + 0.15
+    return msg

@@ -64,6 +64,12 @@ MAX_PENDING_OBSERVATIONS = 1000
 # converted observations and the message's header stamp (which the outputs carry).
 PendingObservations = collections.namedtuple(
     'PendingObservations', ('stamp', 'step', 'observations', 'header_stamp'))
+
+
+def viewed(publisher):
+    return publisher.get_subscription_count() > 0
+
+
 def _parameter_table(defaults: FastSlamConfig):
     """(name, default, descriptor) for every parameter; documented again in config/."""
     return [
@@ -211,6 +217,8 @@ class FastSlamNode(Node):
         self.round_trip_ms = 0.0  # of the last step, see RobotStatus.fusion_round_trip_ms
         self.estimates_sent_at = None
         self.path = Path(header=Header(frame_id=self.map_frame))
+        # The last message of each per-step output, refilled for the next (conversions).
+        self.map_msg = self.estimates_msg = self.particles_msg = self.markers_msg = None
 
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'pose', STREAM_QOS)
         self.path_pub = self.create_publisher(Path, 'path', LATEST_QOS)
@@ -466,17 +474,27 @@ class FastSlamNode(Node):
             del self.path.poses[0]
         estimates = self.slam.landmark_estimates()
         hold = self.required_output_subscribers > 0
-        publish_latest(self.map_pub, conversions.landmark_estimates_message(
-            estimates, header, self.robot_id, step, (self.robot_id,)), hold)
+        self.map_msg = conversions.landmark_estimates_message(
+            estimates, header, self.robot_id, step, (self.robot_id,), self.map_msg)
+        publish_latest(self.map_pub, self.map_msg, hold)
         if self.estimates_pub is not None:
-            self.estimates_pub.publish(conversions.landmark_estimates_message(
+            self.estimates_msg = conversions.landmark_estimates_message(
                 self.slam.landmark_estimates(observed), header, self.robot_id, step,
-                (self.robot_id,)))
+                (self.robot_id,), self.estimates_msg)
+            self.estimates_pub.publish(self.estimates_msg)
             self.estimates_sent_at = time.monotonic()
         if self.steps_processed % self.visualization_every == 0:
-            publish_latest(self.path_pub, self.path, hold)
-            self.particles_pub.publish(conversions.particle_cloud_message(self.slam.poses, header))
-            publish_latest(self.markers_pub, conversions.landmark_markers(estimates, header), hold)
+            # Viewing topics, built only for a subscriber (a viewer, the recorder).
+            if viewed(self.path_pub):
+                publish_latest(self.path_pub, self.path, hold)
+            if viewed(self.particles_pub):
+                self.particles_msg = conversions.particle_cloud_message(
+                    self.slam.poses, header, self.particles_msg)
+                self.particles_pub.publish(self.particles_msg)
+            if viewed(self.markers_pub):
+                self.markers_msg = conversions.landmark_markers(estimates, header,
+                                                                msg=self.markers_msg)
+                publish_latest(self.markers_pub, self.markers_msg, hold)
 
     def publish_status(self):
         result = self.last_result

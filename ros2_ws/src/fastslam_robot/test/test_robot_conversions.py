@@ -125,3 +125,24 @@ def test_estimate_arrays_of_a_fused_map():
     np.testing.assert_array_equal(covariances[0], [[0.1, 0.01], [0.01, 0.2]])
     empty = conversions.estimate_arrays(LandmarkEstimateArray())
     assert [a.shape for a in empty] == [(0,), (0, 2), (0, 2, 2)]
+
+
+def test_refilled_messages_equal_fresh_ones_as_the_count_changes():
+    rng = np.random.default_rng(4)
+    cloud = landmarks = markers = None
+    for count in (3, 5, 1, 0, 4):
+        root = rng.normal(size=(count, 2, 2))
+        found = LandmarkEstimates(ids=np.arange(count) * 2 + count,
+                                  means=rng.normal(size=(count, 2)),
+                                  covariances=root @ root.transpose(0, 2, 1) + 0.01 * np.eye(2),
+                                  observation_counts=np.arange(count) + 1)
+        header, poses = Header(frame_id=f'map{count}'), rng.normal(size=(count + 1, 3))
+        cloud = conversions.particle_cloud_message(poses, header, cloud)
+        assert cloud == conversions.particle_cloud_message(poses, header)
+        landmarks = conversions.landmark_estimates_message(found, header, 'r', count, ('r',),
+                                                           landmarks)
+        assert landmarks == conversions.landmark_estimates_message(found, header, 'r', count,
+                                                                   ('r',))
+        markers = conversions.landmark_markers(found, header, msg=markers)
+        assert markers == conversions.landmark_markers(found, header)
+        assert [m.text for m in markers.markers[1::2]] == [str(i) for i in found.ids]
