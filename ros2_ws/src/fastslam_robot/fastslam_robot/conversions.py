@@ -11,7 +11,7 @@ import math
 import numpy as np
 from fastslam_msgs.msg import LandmarkEstimate, LandmarkEstimateArray
 # Shared with the other packages (and re-exported for the node).
-from fastslam_util.conversions import pose_message, quaternion_of_yaw, stamp_to_seconds, yaw_of
+from fastslam_util.conversions import quaternion_of_yaw, set_pose, stamp_to_seconds, yaw_of
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Quaternion
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
@@ -54,7 +54,7 @@ def observations_from_message(msg) -> Observations:
 def pose_with_covariance_message(mean, covariance, header: Header) -> PoseWithCovarianceStamped:
     """Pose ``(3,)`` with covariance ``(3, 3)`` over ``(x, y, th)`` as the 6x6 ROS layout."""
     msg = PoseWithCovarianceStamped(header=header)
-    msg.pose.pose = pose_message(mean)
+    set_pose(msg.pose.pose, mean)
     full = np.zeros((6, 6))
     index = [0, 1, 5]  # x, y and rotation about z in (x, y, z, roll, pitch, yaw)
     full[np.ix_(index, index)] = covariance
@@ -63,7 +63,9 @@ def pose_with_covariance_message(mean, covariance, header: Header) -> PoseWithCo
 
 
 def pose_stamped_message(mean, header: Header) -> PoseStamped:
-    return PoseStamped(header=header, pose=pose_message(mean))
+    msg = PoseStamped(header=header)
+    set_pose(msg.pose, mean)
+    return msg
 
 
 def particle_cloud_message(poses, header: Header, msg: PoseArray = None) -> PoseArray:
@@ -157,9 +159,8 @@ def landmark_markers(estimates, header: Header, color=(0.1, 0.4, 0.9),
             eigenvectors[:, :, 1].tolist(), diameters.tolist()):
         ellipse.header = label.header = header
         ellipse.id = label.id = landmark_id
-        ellipse.pose.position.x, ellipse.pose.position.y = x, y
-        ellipse.pose.orientation = quaternion_of_yaw(math.atan2(major_y, major_x))
+        set_pose(ellipse.pose, (x, y, math.atan2(major_y, major_x)))
         ellipse.scale.x, ellipse.scale.y = major, minor
         label.text = str(landmark_id)
-        label.pose.position.x, label.pose.position.y = x + 0.15, y + 0.15
+        set_pose(label.pose, (x + 0.15, y + 0.15, 0.0))
     return msg

@@ -2,7 +2,7 @@
 import numpy as np
 from fastslam_msgs.msg import (LandmarkEstimate, LandmarkEstimateArray, LandmarkObservation,
                                LandmarkObservationArray)
-from fastslam_util.conversions import pose_message
+from fastslam_util.conversions import set_pose
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Header
@@ -13,7 +13,7 @@ ZERO_COVARIANCE = np.zeros(4)
 def odometry_message(pose, control, step_period_s, header: Header, child_frame: str) -> Odometry:
     """Odometry integrated from the commanded controls; twist = the last control per second."""
     msg = Odometry(header=header, child_frame_id=child_frame)
-    msg.pose.pose = pose_message(pose)
+    set_pose(msg.pose.pose, pose)
     msg.twist.twist.linear.x = float(control[0]) / step_period_s
     msg.twist.twist.angular.z = float(control[1]) / step_period_s
     return msg
@@ -27,7 +27,9 @@ def observations_message(robot_id, step, ids, xy, header: Header) -> LandmarkObs
 
 
 def ground_truth_message(pose, header: Header) -> PoseStamped:
-    return PoseStamped(header=header, pose=pose_message(pose))
+    msg = PoseStamped(header=header)
+    set_pose(msg.pose, pose)
+    return msg
 
 
 def landmark_map_message(ids, positions, header: Header, step=0) -> LandmarkEstimateArray:

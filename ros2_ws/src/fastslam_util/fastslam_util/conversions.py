@@ -6,7 +6,7 @@ decodes from a bag); the builders return rclpy messages.
 import math
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Pose, Quaternion
+from geometry_msgs.msg import Pose, Quaternion
 
 NS_PER_S = 1_000_000_000
 
@@ -37,7 +37,10 @@ def quaternion_of_yaw(yaw: float) -> Quaternion:
     return Quaternion(z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
 
 
-def pose_message(pose) -> Pose:
-    """A planar pose ``(x [m], y [m], th [rad])`` as ``geometry_msgs/Pose``."""
-    return Pose(position=Point(x=float(pose[0]), y=float(pose[1])),
-                orientation=quaternion_of_yaw(float(pose[2])))
+def set_pose(msg: Pose, pose) -> Pose:
+    """Set ``msg`` (``geometry_msgs/Pose``, e.g. a field of a message being built) to a planar
+    pose ``(x [m], y [m], th [rad])``; filling the Pose a message has already built is
+    cheaper than building another."""
+    msg.position.x, msg.position.y, msg.position.z = float(pose[0]), float(pose[1]), 0.0
+    msg.orientation = quaternion_of_yaw(float(pose[2]))
+    return msg

@@ -7,6 +7,7 @@ from types import SimpleNamespace
 
 import pytest
 from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Pose
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
 from fastslam_util import conversions, node, parameters, qos
@@ -29,7 +30,8 @@ def test_stamp_readers_take_any_message_with_the_fields():
 @pytest.mark.parametrize('yaw', [0.0, 0.3, -2.0, math.pi - 1e-9, -math.pi + 1e-9])
 def test_yaw_round_trips_through_a_quaternion_and_a_pose(yaw):
     assert conversions.yaw_of(conversions.quaternion_of_yaw(yaw)) == pytest.approx(yaw, abs=1e-12)
-    pose = conversions.pose_message((1.5, -2.0, yaw))
+    pose = Pose(position=Point(z=4.0))
+    assert conversions.set_pose(pose, (1.5, -2.0, yaw)) is pose
     assert (pose.position.x, pose.position.y, pose.position.z) == (1.5, -2.0, 0.0)
     assert conversions.yaw_of(pose.orientation) == pytest.approx(yaw, abs=1e-12)
 
