@@ -155,8 +155,9 @@ def _parameter_table(defaults: FastSlamConfig):
             '(1 for a recorder that must see every step); 0: do not wait',
             integer_range=(0, 100))),
         ('visualization_every_n_steps', 10, descriptor(
-            'Publish particles, path and markers every n-th step (they cost more to send than '
-            'the filter step itself)', integer_range=(1, 1000000))),
+            'Publish particles, path and markers every n-th step, each while it has a '
+            'subscriber (they cost more to send than the filter step itself)',
+            integer_range=(1, 1000000))),
         ('path_max_poses', 10000, descriptor(
             'Poses the path keeps, the latest (each published path carries them all); '
             '0: the whole run', integer_range=(0, 10000000))),
