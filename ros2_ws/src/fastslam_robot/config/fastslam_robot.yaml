@@ -72,6 +72,6 @@
                                          # last observation; 0: only at observations
     required_output_subscribers: 0       # hold the first step until every output has this many
                                          # matched subscribers (1: a recorder must see step 0)
-    visualization_every_n_steps: 10      # particles, path and markers every n-th step (each
-                                         # only while it has a subscriber)
+    visualization_every_n_steps: 10      # particles (while subscribed), path and markers every
+                                         # n-th step
     path_max_poses: 10000                # the path keeps the latest poses; 0: the whole run

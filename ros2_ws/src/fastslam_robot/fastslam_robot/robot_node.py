@@ -66,10 +66,6 @@ PendingObservations = collections.namedtuple(
     'PendingObservations', ('stamp', 'step', 'observations', 'header_stamp'))
 
 
-def viewed(publisher):
-    return publisher.get_subscription_count() > 0
-
-
 def _parameter_table(defaults: FastSlamConfig):
     """(name, default, descriptor) for every parameter; documented again in config/."""
     return [
@@ -155,8 +151,8 @@ def _parameter_table(defaults: FastSlamConfig):
             '(1 for a recorder that must see every step); 0: do not wait',
             integer_range=(0, 100))),
         ('visualization_every_n_steps', 10, descriptor(
-            'Publish particles, path and markers every n-th step, each while it has a '
-            'subscriber (they cost more to send than the filter step itself)',
+            'Publish particles (while they have a subscriber), path and markers every n-th '
+            'step (they cost more to send than the filter step itself)',
             integer_range=(1, 1000000))),
         ('path_max_poses', 10000, descriptor(
             'Poses the path keeps, the latest (each published path carries them all); '
@@ -485,17 +481,16 @@ class FastSlamNode(Node):
             self.estimates_pub.publish(self.estimates_msg)
             self.estimates_sent_at = time.monotonic()
         if self.steps_processed % self.visualization_every == 0:
-            # Viewing topics, built only for a subscriber (a viewer, the recorder).
-            if viewed(self.path_pub):
-                publish_latest(self.path_pub, self.path, hold)
-            if viewed(self.particles_pub):
+            publish_latest(self.path_pub, self.path, hold)
+            # Built only for a subscriber: a stream, unlike the latest-state path and
+            # markers, which a viewer joining later gets.
+            if self.particles_pub.get_subscription_count() > 0:
                 self.particles_msg = conversions.particle_cloud_message(
                     self.slam.poses, header, self.particles_msg)
                 self.particles_pub.publish(self.particles_msg)
-            if viewed(self.markers_pub):
-                self.markers_msg = conversions.landmark_markers(estimates, header,
-                                                                msg=self.markers_msg)
-                publish_latest(self.markers_pub, self.markers_msg, hold)
+            self.markers_msg = conversions.landmark_markers(estimates, header,
+                                                            msg=self.markers_msg)
+            publish_latest(self.markers_pub, self.markers_msg, hold)
 
     def publish_status(self):
         result = self.last_result
