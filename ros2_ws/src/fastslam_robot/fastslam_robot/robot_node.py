@@ -64,8 +64,6 @@ MAX_PENDING_OBSERVATIONS = 1000
 # converted observations and the message's header stamp (which the outputs carry).
 PendingObservations = collections.namedtuple(
     'PendingObservations', ('stamp', 'step', 'observations', 'header_stamp'))
-
-
 def _parameter_table(defaults: FastSlamConfig):
     """(name, default, descriptor) for every parameter; documented again in config/."""
     return [
