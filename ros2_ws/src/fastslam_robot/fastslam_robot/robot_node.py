@@ -150,8 +150,9 @@ def _parameter_table(defaults: FastSlamConfig):
             '(1 for a recorder that must see every step); 0: do not wait',
             integer_range=(0, 100))),
         ('visualization_every_n_steps', 10, descriptor(
-            'Publish particles, path and markers every n-th step (they cost more to send than '
-            'the filter step itself)', integer_range=(1, 1000000))),
+            'Publish particles (while they have a subscriber), path and markers every n-th '
+            'step (they cost more to send than the filter step itself)',
+            integer_range=(1, 1000000))),
         ('path_max_poses', 10000, descriptor(
             'Poses the path keeps, the latest (each published path carries them all); '
             '0: the whole run', integer_range=(0, 10000000))),
@@ -212,6 +213,8 @@ class FastSlamNode(Node):
         self.round_trip_ms = 0.0  # of the last step, see RobotStatus.fusion_round_trip_ms
         self.estimates_sent_at = None
         self.path = Path(header=Header(frame_id=self.map_frame))
+        # The last message of each per-step output, refilled for the next (conversions).
+        self.map_msg = self.estimates_msg = self.particles_msg = self.markers_msg = None
 
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'pose', STREAM_QOS)
         self.path_pub = self.create_publisher(Path, 'path', LATEST_QOS)
@@ -472,17 +475,26 @@ class FastSlamNode(Node):
             del self.path.poses[0]
         estimates = self.slam.landmark_estimates()
         hold = self.required_output_subscribers > 0
-        publish_latest(self.map_pub, conversions.landmark_estimates_message(
-            estimates, header, self.robot_id, step, (self.robot_id,)), hold)
+        self.map_msg = conversions.landmark_estimates_message(
+            estimates, header, self.robot_id, step, (self.robot_id,), self.map_msg)
+        publish_latest(self.map_pub, self.map_msg, hold)
         if self.estimates_pub is not None:
-            self.estimates_pub.publish(conversions.landmark_estimates_message(
+            self.estimates_msg = conversions.landmark_estimates_message(
                 self.slam.landmark_estimates(observed), header, self.robot_id, step,
-                (self.robot_id,)))
+                (self.robot_id,), self.estimates_msg)
+            self.estimates_pub.publish(self.estimates_msg)
             self.estimates_sent_at = time.monotonic()
         if self.steps_processed % self.visualization_every == 0:
             publish_latest(self.path_pub, self.path, hold)
-            self.particles_pub.publish(conversions.particle_cloud_message(self.slam.poses, header))
-            publish_latest(self.markers_pub, conversions.landmark_markers(estimates, header), hold)
+            # Built only for a subscriber: a stream, unlike the latest-state path and
+            # markers, which a viewer joining later gets.
+            if self.particles_pub.get_subscription_count() > 0:
+                self.particles_msg = conversions.particle_cloud_message(
+                    self.slam.poses, header, self.particles_msg)
+                self.particles_pub.publish(self.particles_msg)
+            self.markers_msg = conversions.landmark_markers(estimates, header,
+                                                            msg=self.markers_msg)
+            publish_latest(self.markers_pub, self.markers_msg, hold)
 
     def publish_status(self):
         result = self.last_result
