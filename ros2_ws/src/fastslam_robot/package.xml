@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
@@ -21,7 +22,6 @@
   <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>builtin_interfaces</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
