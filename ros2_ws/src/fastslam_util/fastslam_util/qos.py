@@ -9,6 +9,8 @@ acknowledged samples, so a depth costs memory only while a reader lags; transien
 ones keep ``depth`` samples for late joiners. The depths each node chose, and what
 shorter ones lost, are in docs/nodes.md.
 """
+import weakref
+
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -44,8 +46,20 @@ def publish_latest(publisher, message, hold=False):
     A depth-1 writer replaces its sample at once, acknowledged or not: a reader that lost it
     (a loaded recorder) would never get it. With ``hold`` (a run whose recorder must see
     every step), the writer first waits, up to LATEST_STATE_HOLD_S, until every subscriber
-    acknowledged the sample it replaces; that is at once unless a reader lags.
+    acknowledged the sample it replaces; that is at once unless a reader lags. A reader that
+    never acknowledges (its process was killed: DDS drops it only when its lease runs out)
+    would stall every publish by the whole wait, so once a wait times out the writer does not
+    wait again until its number of readers changes.
     """
     if hold:
-        publisher.wait_for_all_acked(Duration(seconds=LATEST_STATE_HOLD_S))
+        readers = publisher.get_subscription_count()
+        if _TIMED_OUT_WITH.get(publisher) != readers:
+            if publisher.wait_for_all_acked(Duration(seconds=LATEST_STATE_HOLD_S)):
+                _TIMED_OUT_WITH.pop(publisher, None)
+            else:
+                _TIMED_OUT_WITH[publisher] = readers
     publisher.publish(message)
+
+
+# Per writer, its number of readers when a hold last timed out (publish_latest).
+_TIMED_OUT_WITH = weakref.WeakKeyDictionary()
