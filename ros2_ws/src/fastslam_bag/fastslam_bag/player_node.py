@@ -27,8 +27,8 @@ from pathlib import Path
 
 from rosgraph_msgs.msg import Clock
 
-from fastslam_util.conversions import seconds_to_stamp
 from fastslam_util.cdr import odometry_fields
+from fastslam_util.conversions import seconds_to_stamp
 from fastslam_util.input_feeder import InputFeeder, run_feeder
 from fastslam_util.parameters import StringList, descriptor
 from fastslam_util.tf import tf_message_cdr
