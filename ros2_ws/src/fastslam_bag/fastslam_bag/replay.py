@@ -12,7 +12,9 @@ import time
 
 import numpy as np
 from fastslam_util.cdr import odometry_fields, stamped_strings
+from fastslam_util.conversions import yaw_of
 from fastslam_util.observation_rules import ObservationSequence
+from fastslam_util.rules import wrap_angle
 
 from .bag_io import BagError, BagIndex
 
@@ -267,9 +269,8 @@ class ReplaySteps:
             def pose(position):
                 msg = typestore.deserialize_cdr(index.data(int(rows[position])),
                                                 'geometry_msgs/msg/PoseStamped')
-                q = msg.pose.orientation
-                yaw = np.arctan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y ** 2 + q.z ** 2))
-                return np.array([msg.pose.position.x, msg.pose.position.y, yaw])
+                return np.array([msg.pose.position.x, msg.pose.position.y,
+                                 yaw_of(msg.pose.orientation)])
 
             if after < stamps.size and stamps[after] == stamp:
                 value = pose(after)
@@ -277,9 +278,9 @@ class ReplaySteps:
                     MAX_TRUTH_GAP_S:
                 start, end = pose(after - 1), pose(after)
                 fraction = (stamp - stamps[after - 1]) / (stamps[after] - stamps[after - 1])
-                turn = (end[2] - start[2] + np.pi) % (2 * np.pi) - np.pi
+                turn = wrap_angle(end[2] - start[2])
                 value = start + fraction * np.append(end[:2] - start[:2], turn)
-                value[2] = (value[2] + np.pi) % (2 * np.pi) - np.pi
+                value[2] = wrap_angle(value[2])
             else:
                 value = pose(min(after, stamps.size - 1) if after == 0 or
                              after >= stamps.size or stamp - stamps[after - 1] >
