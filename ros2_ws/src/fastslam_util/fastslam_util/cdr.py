@@ -1,6 +1,7 @@
-"""Fields read straight from CDR bytes, where building the whole rclpy message would cost
-more than the work done with it: the bag player's index and transforms (hundreds of
-thousands of messages), a robot's odometry (tens of samples per step on real data).
+"""Fields read straight from CDR bytes, and strings written to them, where building the
+whole rclpy message would cost more than the work done with it: the bag player's index and
+transforms (hundreds of thousands of messages), a robot's odometry (tens of samples per step
+on real data).
 
 Plain CDR (XCDR1) as Fast DDS and rosbag2 write it: a 4-byte encapsulation header (its
 second byte says the byte order), then the fields, each aligned to its size counted from
@@ -41,6 +42,16 @@ def stamped_strings(data, count):
     except struct.error as error:
         raise ValueError(f'truncated CDR data: {error}') from None
     return order, strings, position
+
+
+def append_string(buffer, text):
+    """Append a string to CDR bytes being built (``bytearray`` after the encapsulation
+    header): 4-aligned, its uint32 length with the NUL, its bytes, the NUL."""
+    buffer.extend(b'\0' * (-len(buffer) % 4))
+    data = text.encode()
+    buffer.extend(struct.pack('<I', len(data) + 1))
+    buffer.extend(data)
+    buffer.append(0)
 
 
 def odometry_fields(data):

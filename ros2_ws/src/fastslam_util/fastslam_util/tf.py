@@ -13,6 +13,7 @@ from geometry_msgs.msg import Quaternion, TransformStamped
 from std_msgs.msg import Header
 from tf2_msgs.msg import TFMessage
 
+from .cdr import append_string
 from .qos import reliable_keep_last
 
 TF_TOPIC = '/tf'
@@ -56,15 +57,6 @@ def tf_message(transforms) -> TFMessage:
     return TFMessage(transforms=list(transforms))
 
 
-def _cdr_string(buffer, text):
-    """Append a CDR string (uint32 length with the NUL, 4-aligned) to ``buffer``."""
-    buffer.extend(b'\0' * (-len(buffer) % 4))
-    data = text.encode()
-    buffer.extend(struct.pack('<I', len(data) + 1))
-    buffer.extend(data)
-    buffer.append(0)
-
-
 def tf_message_cdr(transforms) -> bytes:
     """``tf2_msgs/msg/TFMessage`` serialised as rclpy serialises it (plain CDR,
     little-endian) from ``(parent, child, sec, nanosec, translation (x, y, z), rotation
@@ -75,8 +67,8 @@ def tf_message_cdr(transforms) -> bytes:
     for parent, child, sec, nanosec, translation, rotation in transforms:
         body.extend(b'\0' * (-len(body) % 4))
         body.extend(struct.pack('<iI', sec, nanosec))
-        _cdr_string(body, parent)
-        _cdr_string(body, child)
+        append_string(body, parent)
+        append_string(body, child)
         body.extend(b'\0' * (-len(body) % 8))
         body.extend(struct.pack('<7d', *translation, *rotation))
     return b'\0\1\0\0' + bytes(body)
