@@ -128,11 +128,11 @@ def launch_module(path, monkeypatch):
 
     stand_in = {name: type(name, (Recorded,), {}) for name in (
         'LaunchDescription', 'DeclareLaunchArgument', 'OpaqueFunction', 'RegisterEventHandler',
-        'EmitEvent', 'OnProcessExit', 'Shutdown', 'Node')}
+        'EmitEvent', 'OnProcessExit', 'Shutdown', 'Node', 'SetEnvironmentVariable')}
     stand_ins = {'launch': {'LaunchDescription': stand_in['LaunchDescription']},
                  'launch.actions': {name: stand_in[name] for name in (
                      'DeclareLaunchArgument', 'OpaqueFunction', 'RegisterEventHandler',
-                     'EmitEvent')},
+                     'EmitEvent', 'SetEnvironmentVariable')},
                  'launch.event_handlers': {'OnProcessExit': stand_in['OnProcessExit']},
                  'launch.events': {'Shutdown': stand_in['Shutdown']},
                  'launch.substitutions': {'LaunchConfiguration': LaunchConfiguration},
@@ -207,6 +207,22 @@ def shutdown_target(actions):
     assert [type(e).__name__ for e in emitted] == ['EmitEvent']
     assert type(emitted[0].kwargs['event']).__name__ == 'Shutdown'
     return on_exit.kwargs['target_action']
+
+
+def test_the_whole_run_launch_loads_the_nodes_dds_profile_unless_one_is_named(monkeypatch):
+    """Its first action points Fast DDS at fastslam_util's profile, before any node starts;
+    a profile file of the user's own is kept (no action)."""
+    from fastslam_util.dds import PROFILES_VARIABLE, profiles_path
+    monkeypatch.delenv(PROFILES_VARIABLE, raising=False)
+    monkeypatch.delenv('FASTDDS_DEFAULT_PROFILES_FILE', raising=False)
+    monkeypatch.delenv('RMW_IMPLEMENTATION', raising=False)
+    first = whole_run_actions(monkeypatch)[0]
+    assert type(first).__name__ == 'SetEnvironmentVariable'
+    assert first.args == (PROFILES_VARIABLE, str(profiles_path()))
+    assert profiles_path().is_file()
+    monkeypatch.setenv(PROFILES_VARIABLE, '/home/user/my_profiles.xml')
+    assert not [a for a in whole_run_actions(monkeypatch)
+                if type(a).__name__ == 'SetEnvironmentVariable']
 
 
 @pytest.mark.parametrize('record', ['false', 'true'])

@@ -14,6 +14,7 @@ For each scenario, one recorded run through run_scenario; prints one line per sc
     peak_memory_mb feeder=F recorder=C landmark_broker=B robot1=R1 ...
     step_breakdown scenario=S node=NODE ms_per_step=T core=.. messages=.. publish=..
                    executor=.. waiting=..   (one line per node)
+    fusion_loop_scaling scenario=S ratio_to_paper_two_robots=X   (with paper_two_robots run)
 
 steps_per_s counts the stepping only (first step to the robots' last report, without the
 start-up discovery); the round trip is each robot's own measurement, per step, from
@@ -25,7 +26,8 @@ load_average is the machine's 1-minute load when the run ended (other work slows
 
 **The floor** of one synchronous step, measured in the same run of this script: the DDS
 round trip of a minimal ping-pong between two rclpy processes with the nodes' QoS (reliable,
-keep last 1000) and executor (EventsExecutor, spun as every node is), first line
+keep last 1000), Fast DDS profile (fastslam_util.dds) and executor (EventsExecutor, spun as
+every node is), first line
 ``fusion_loop_floor dds_round_trip_ms_median=T``, plus the filter's own time per step (the
 median ``FastSlam.step`` of the scenario's first robot, default configuration, in this
 process): ``floor_steps_per_s = 1000 / (T + filter_ms)``. A step of the system cannot be
@@ -63,6 +65,7 @@ from fastslam_robot.core import FastSlam, FastSlamConfig
 from fastslam_robot.core.fastslam import Observations
 from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path
 from fastslam_sim.core.world import simulate
+from fastslam_util.dds import dds_environment
 
 FULL = {'scenarios': 'paper_two_robots,four_robots,eight_robots', 'particles': 100,
         'round_trips': 1000}
@@ -204,10 +207,11 @@ def main():
     quick = QUICK if args.quick else FULL
     args.scenarios = args.scenarios or quick['scenarios']
     args.particles = args.particles or quick['particles']
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
+    env = dds_environment(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                               ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42')))
     round_trip_ms = dds_round_trip(env, args.round_trips or quick['round_trips'])
     print(f'fusion_loop_floor dds_round_trip_ms_median={round_trip_ms:.3f}', flush=True)
+    rates = {}
     with tempfile.TemporaryDirectory() as work:
         for scenario in args.scenarios.split(','):
             filter_ms = filter_ms_per_step(scenario, args.particles)
@@ -216,11 +220,13 @@ def main():
             record = run_scenario(scenario, args, out, env)
             topics = [f'/{robot}/status' for robot in record['robots']]
             statuses = [m for _, _, _, m in read_messages(out, topics)]
+            # None without fusion (--fusion none): no step waits for a broker.
             round_trips = np.array([m.fusion_round_trip_ms for m in statuses
-                                    if m.fusion_round_trip_ms > 0])
+                                    if m.fusion_round_trip_ms > 0]) if args.fusion != 'none' \
+                else np.full(1, np.nan)
             reported = {(m.robot_id, m.step) for m in statuses}
             missed = len(record['robots']) * record['steps'] - len(reported)
-            rate = record['steps'] / record['stepping_s']
+            rate = rates[scenario] = record['steps'] / record['stepping_s']
             print(f'fusion_loop scenario={scenario} robots={len(record["robots"])} '
                   f'particles={args.particles} steps_per_s={rate:.1f} '
                   f'round_trip_ms_median={np.median(round_trips):.2f} '
@@ -241,6 +247,10 @@ def main():
                 total, parts = breakdown(profile.with_suffix(''), record['steps'])
                 print(f'step_breakdown scenario={scenario} node={node} ms_per_step={total:.3f} '
                       + ' '.join(f'{k}={v:.3f}' for k, v in parts.items()), flush=True)
+    for scenario, rate in rates.items():
+        if 'paper_two_robots' in rates and scenario != 'paper_two_robots':
+            print(f'fusion_loop_scaling scenario={scenario} ratio_to_paper_two_robots='
+                  f'{rate / rates["paper_two_robots"]:.2f}', flush=True)
     return 0
 
 

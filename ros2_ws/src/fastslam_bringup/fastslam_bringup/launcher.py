@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from fastslam_util.dds import dds_environment
 
 MEMORY_SAMPLE_PERIOD_S = 0.05
 # argv: PARENT_PID COMMAND...: SIGTERM to this process once its parent dies, then exec COMMAND.
@@ -63,7 +64,8 @@ class Launcher:
     log_dir : path-like
         Where ``<name>.log`` gets each process's stdout and stderr.
     env : dict, optional
-        Environment of the processes; default the current one.
+        Environment of the processes; default the current one. Either way it loads the
+        nodes' Fast DDS profile unless it names its own (fastslam_util.dds).
     prefixes : dict, optional
         Command prefix (a list of arguments) per process name, put before its ``argv``;
         the key ``'*'`` applies to every process without one of its own.
@@ -76,7 +78,7 @@ class Launcher:
         self.exit_with_parent = exit_with_parent and sys.platform.startswith('linux')
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        self.env = dict(os.environ if env is None else env)
+        self.env = dds_environment(env)
         self.prefixes = {name: [str(a) for a in prefix]
                          for name, prefix in (prefixes or {}).items()}
         self.processes = {}

@@ -12,6 +12,9 @@ holds every step. The whole launch shuts down when the simulator (or the player)
 its last step and exits; the recorder then closes the bag (on the SIGINT of the shutdown).
 `evaluate_run BAG` evaluates it.
 
+The nodes load fastslam_util's Fast DDS profile (docs/nodes.md "QoS"), as run_scenario's do,
+unless FASTRTPS_DEFAULT_PROFILES_FILE names another.
+
 The robots are read from the scenario file (or from the replayed bag's topics), so any
 scenario works. The nodes get the parameters that run_scenario gives them for the same seed,
 particles, strategy and mode (tests/test_launch_files.py checks it).
@@ -22,8 +25,10 @@ from pathlib import Path
 from ament_index_python.packages import get_package_share_directory
 from fastslam_sim.core.scenario import load_scenario, robot_filter_seed, shipped_scenario_path
 from fastslam_bringup.stepping import robot_stepping_parameters
+from fastslam_util.dds import profile_setting
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.actions import (DeclareLaunchArgument, EmitEvent, OpaqueFunction,
+                            RegisterEventHandler, SetEnvironmentVariable)
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
@@ -74,7 +79,8 @@ def nodes_for(context):
         feeder = ('fastslam_sim', 'world_simulator',
                   [share('fastslam_sim', 'config', 'world_simulator.yaml')])
         feeder_parameters.update(scenario=str(path), seed=seed)
-    nodes = []
+    # The nodes' Fast DDS profile (fastslam_util.dds), unless the environment names its own.
+    nodes = [SetEnvironmentVariable(name, value) for name, value in profile_setting().items()]
     waits = {}  # a recorded run: the nodes hold the first step until the recorder listens
     if record:
         from fastslam_bringup.run_scenario import run_topics
