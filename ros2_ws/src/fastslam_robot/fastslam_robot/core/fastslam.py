@@ -704,8 +704,7 @@ class FastSlam:
             raise ValueError(f'mode must be one of {EXTERNAL_ESTIMATE_MODES}, got {mode!r}')
         if mode == 'joint_correction' and self._error is None:
             raise ValueError("mode 'joint_correction' needs reported_covariance='error_model'")
-        checked = [self._checked_estimate(*estimate)
-                   for estimate in zip(landmark_ids, means, covariances)]
+        checked = self._checked_estimates(landmark_ids, means, covariances)
         new_ids = set(i for i, _, _ in checked) - self._slot_of.keys()
         if self.num_landmarks + len(new_ids) > self._config.max_landmarks:
             raise InvalidEstimateError('map_full',
@@ -898,6 +897,25 @@ class FastSlam:
         if with_mask:
             return ids, xy, noise, isotropic, dropped, keep
         return ids, xy, noise, isotropic, dropped
+
+    def _checked_estimates(self, landmark_ids, means, covariances):
+        """``[(id, mean, symmetrised cov)]`` of external estimates, checked at once when
+        they are all valid; else entry by entry, raising the first entry's first problem."""
+        ids = list(landmark_ids)
+        if ids and all(isinstance(i, (int, np.integer)) and not isinstance(i, (bool, np.bool_))
+                       and INT64_MIN <= i <= INT64_MAX for i in ids):
+            try:
+                mean_array = np.asarray(means, dtype=float)
+                cov_array = np.asarray(covariances, dtype=float)
+                self.check_external_estimates(np.array(ids, dtype=np.int64), mean_array,
+                                              cov_array)
+            except (InvalidEstimateError, ValueError, TypeError):
+                pass  # which entry, and why: below
+            else:
+                symmetric = 0.5 * (cov_array + np.swapaxes(cov_array, -1, -2))
+                return [(int(i), mean, cov) for i, mean, cov in zip(ids, mean_array, symmetric)]
+        return [self._checked_estimate(*estimate)
+                for estimate in zip(landmark_ids, means, covariances)]
 
     def _checked_estimate(self, landmark_id, mean, cov):
         if isinstance(landmark_id, (bool, np.bool_)) or not isinstance(

@@ -72,7 +72,7 @@ from .channel_filter import ChannelFilter
 from .estimates import FusedLandmark, LandmarkReport, read_only_array
 from .fusion import FUSION_STRATEGIES, fuse_covariance_intersection, fuse_mean, symmetrised
 from .validation import (
-    MAX_CONDITION_NUMBER, SYMMETRY_RTOL, InvalidConfigError, InvalidEstimateError,
+    MAX_CONDITION_NUMBER, SYMMETRY_RTOL, InvalidConfigError, InvalidEstimateError, all_valid,
     validate_estimate)
 
 
@@ -287,17 +287,23 @@ class LandmarkBroker:
 
         ids, id_occurrences = np.unique(landmark_ids, return_counts=True)
         duplicated_ids = set(ids[id_occurrences > 1].tolist())
+        # A report valid as a whole (the rule) is not checked again entry by entry.
+        valid = not duplicated_ids and all_valid(
+            landmark_ids, means, covariances, observation_counts, self.config.max_landmark_id,
+            self.config.symmetry_rtol, self.config.max_condition_number)
         rejections = []
         accepted = 0
-        for landmark_id, mean, covariance, count in zip(
-                landmark_ids.tolist(), means, covariances, observation_counts):
+        for landmark_id, mean, covariance, symmetric, count in zip(
+                landmark_ids.tolist(), means, covariances, symmetrised(covariances),
+                observation_counts):
             try:
                 if landmark_id in duplicated_ids:
                     raise InvalidEstimateError('landmark_id_duplicate',
                                                f'landmark id {landmark_id} repeated in a message')
-                validate_estimate(landmark_id, mean, covariance, count,
-                                  self.config.max_landmark_id, self.config.symmetry_rtol,
-                                  self.config.max_condition_number)
+                if not valid:
+                    validate_estimate(landmark_id, mean, covariance, count,
+                                      self.config.max_landmark_id, self.config.symmetry_rtol,
+                                      self.config.max_condition_number)
             except InvalidEstimateError as error:
                 self._rejection_counts[error.reason] += 1
                 rejections.append(Rejection(error.reason, landmark_id))
@@ -305,7 +311,7 @@ class LandmarkBroker:
             self._note_fresh_start(landmark_id, robot_id, count)
             self._reports.setdefault(landmark_id, {})[robot_id] = LandmarkReport(
                 mean=read_only_array(mean),
-                covariance=read_only_array(symmetrised(covariance)),
+                covariance=read_only_array(symmetric),
                 observation_count=int(count),
                 step=int(step),
                 stamp_s=float(stamp_s),

@@ -28,7 +28,7 @@ from fastslam_util.rules import (MAX_ABS_COORDINATE_M, MAX_CONDITION_NUMBER, SYM
                                  covariance_problem)
 
 __all__ = ['MAX_ABS_COORDINATE_M', 'MAX_CONDITION_NUMBER', 'SYMMETRY_RTOL',
-           'InvalidConfigError', 'InvalidEstimateError', 'validate_estimate']
+           'InvalidConfigError', 'InvalidEstimateError', 'all_valid', 'validate_estimate']
 
 
 class InvalidEstimateError(InvalidInputError):
@@ -82,3 +82,26 @@ def validate_estimate(landmark_id, mean, covariance, observation_count, max_land
         raise InvalidEstimateError(
             'observation_count_invalid',
             f'observation count {observation_count} is not an integer >= 1')
+
+
+def all_valid(landmark_ids, means, covariances, observation_counts, max_landmark_id,
+              symmetry_rtol=SYMMETRY_RTOL, max_condition_number=MAX_CONDITION_NUMBER):
+    """True if :func:`validate_estimate` passes every one of K estimates (checked at once).
+
+    Parameters
+    ----------
+    landmark_ids : numpy.ndarray of int, shape (K,)
+    means : numpy.ndarray, shape (K, 2)
+    covariances : numpy.ndarray, shape (K, 2, 2)
+    observation_counts : numpy.ndarray of float, shape (K,)
+    max_landmark_id, symmetry_rtol, max_condition_number
+        As :func:`validate_estimate`.
+    """
+    with np.errstate(invalid='ignore'):
+        return bool(
+            ((landmark_ids >= 0) & (landmark_ids <= max_landmark_id)).all()
+            and np.isfinite(means).all() and (np.abs(means) <= MAX_ABS_COORDINATE_M).all()
+            and covariance_problem(covariances, symmetry_rtol=symmetry_rtol,
+                                   max_condition_number=max_condition_number) is None
+            and (np.isfinite(observation_counts) & (observation_counts >= 1.0)
+                 & (observation_counts == np.floor(observation_counts))).all())
