@@ -468,6 +468,14 @@ class FastSlamNode(Node):
 
     def publish_step(self, stamp, step, observed):
         header = self.header(stamp)
+        if self.estimates_pub is not None:
+            # First: the broker's answer is what a synchronous step waits for, and it
+            # fuses while this robot publishes the rest.
+            self.estimates_msg = conversions.landmark_estimates_message(
+                self.slam.landmark_estimates(observed), header, self.robot_id, step,
+                (self.robot_id,), self.estimates_msg)
+            self.estimates_pub.publish(self.estimates_msg)
+            self.estimates_sent_at = time.monotonic()
         mean = self.publish_pose(stamp)
         self.path.header.stamp = header.stamp
         self.path.poses.append(conversions.pose_stamped_message(mean, header))
@@ -478,12 +486,6 @@ class FastSlamNode(Node):
         self.map_msg = conversions.landmark_estimates_message(
             estimates, header, self.robot_id, step, (self.robot_id,), self.map_msg)
         publish_latest(self.map_pub, self.map_msg, hold)
-        if self.estimates_pub is not None:
-            self.estimates_msg = conversions.landmark_estimates_message(
-                self.slam.landmark_estimates(observed), header, self.robot_id, step,
-                (self.robot_id,), self.estimates_msg)
-            self.estimates_pub.publish(self.estimates_msg)
-            self.estimates_sent_at = time.monotonic()
         if self.steps_processed % self.visualization_every == 0:
             publish_latest(self.path_pub, self.path, hold)
             # Built only for a subscriber: a stream, unlike the latest-state path and
