@@ -32,6 +32,9 @@ FUSION_LOOP_LINES = [
     rf'load_average={NUMBER} filter_ms_per_step={NUMBER} floor_steps_per_s={NUMBER} '
     rf'ratio_to_floor={NUMBER}',
     rf'peak_memory_mb( \w+={NUMBER}){{5}}',
+    # the unprofiled CPU per step of every process, their total and the machine's ceiling
+    rf'step_cpu scenario=paper_two_robots( \w+={NUMBER}){{5}} total_ms_per_step={NUMBER} '
+    rf'cores=\d+ cpu_bound_steps_per_s={NUMBER}',
     # every node of the run profiled, each part of its step present
     *(rf'step_breakdown scenario=paper_two_robots node={node} ms_per_step={NUMBER}'
       + ''.join(rf' {part}={NUMBER}' for part in ('core', 'messages', 'publish', 'executor',

@@ -1,5 +1,6 @@
 """A run is recorded to a standard rosbag2 MCAP bag, evaluated, and replays exactly."""
 import json
+import os
 import shutil
 import subprocess
 
@@ -47,6 +48,19 @@ def test_run_folder_is_a_rosbag2_mcap_bag_with_its_record(recorded):
     assert run_record['scenario'] == 'paper_two_robots' and run_record['seed'] == 11
     assert run_record['robot_parameters']['robot1']['num_particles'] == 100
     assert (run / 'scenario.yaml').is_file()
+
+
+def test_the_record_holds_each_process_cpu_time_over_the_stepping(recorded):
+    """Sampled from /proc by the launcher over the feeder's stepping window: every process,
+    none above what the machine's cores could give in that time."""
+    _, run = recorded
+    record = yaml.safe_load((run / 'run.yaml').read_text())
+    cpu = record['stepping_cpu_s']
+    assert set(cpu) == {'recorder', 'feeder', 'landmark_broker', 'robot1', 'robot2'}
+    assert all(cpu_s > 0.0 for cpu_s in cpu.values()), cpu  # each worked every step
+    # one clock tick and one sample period of slack either side
+    cores = len(os.sched_getaffinity(0))
+    assert sum(cpu.values()) <= cores * (record['stepping_s'] + 0.1) + 0.02 * len(cpu)
 
 
 def test_bag_decodes_from_its_own_definitions(recorded):

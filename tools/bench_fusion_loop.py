@@ -12,6 +12,8 @@ For each scenario, one recorded run through run_scenario; prints one line per sc
                 round_trip_ms_p99=P steps_missed=D load_average=L floor_steps_per_s=F
                 ratio_to_floor=X/F
     peak_memory_mb feeder=F recorder=C landmark_broker=B robot1=R1 ...
+    step_cpu scenario=S recorder=C landmark_broker=B robot1=R1 ... feeder=F
+             total_ms_per_step=T cores=K cpu_bound_steps_per_s=1000*K/T
     step_breakdown scenario=S node=NODE ms_per_step=T core=.. messages=.. publish=..
                    executor=.. waiting=..   (one line per node)
     fusion_loop_scaling scenario=S ratio_to_paper_two_robots=X   (with paper_two_robots run)
@@ -23,6 +25,12 @@ steps_missed counts, over all robots, the steps of the run that a robot did not 
 processed (its RobotStatus); synchronous runs must give 0. Peak memory is each process's
 peak resident set size (the launcher's sampled VmHWM, in the run's run.yaml).
 load_average is the machine's 1-minute load when the run ended (other work slows it).
+
+**CPU per step**, unprofiled, from the same run: each process's CPU time (all its threads)
+over the stepping, per step [ms] (the runner's ``stepping_cpu_s`` in run.yaml, sampled by
+the launcher from /proc), their total, and the rate at which the machine's cores would run
+out if every process's CPU per step stayed as measured: ``cpu_bound_steps_per_s``. A loop
+near it is bound by CPU, not by waiting, and gains only from less work per step.
 
 **The floor** of one synchronous step, measured in the same run of this script: the DDS
 round trip of a minimal ping-pong between two rclpy processes with the nodes' QoS (reliable,
@@ -72,6 +80,7 @@ FULL = {'scenarios': 'paper_two_robots,four_robots,eight_robots', 'particles': 1
 QUICK = {'scenarios': 'paper_two_robots', 'particles': 20, 'round_trips': 200}
 PING_TOPIC, PONG_TOPIC = '/bench_floor/ping', '/bench_floor/pong'
 WARM_UP_ROUND_TRIPS = 20
+CORES = len(os.sched_getaffinity(0))
 CORE_FOLDERS = ('/fastslam_robot/core/', '/landmark_broker/core/', '/fastslam_sim/core/')
 
 
@@ -236,6 +245,13 @@ def main():
                   f'ratio_to_floor={rate / floor:.2f}', flush=True)
             print('peak_memory_mb ' + ' '.join(f'{name}={mb}' for name, mb
                                                in record['peak_memory_mb'].items()), flush=True)
+            cpu_ms = {name: 1e3 * cpu_s / record['steps']
+                      for name, cpu_s in record['stepping_cpu_s'].items()}
+            total_ms = sum(cpu_ms.values())
+            print(f'step_cpu scenario={scenario} ' + ' '.join(
+                f'{name}={ms:.2f}' for name, ms in cpu_ms.items())
+                + f' total_ms_per_step={total_ms:.2f} cores={CORES} '
+                f'cpu_bound_steps_per_s={CORES * 1e3 / total_ms:.1f}', flush=True)
             if args.no_breakdown:
                 continue
             profiles = Path(work, f'{scenario}_profiles')

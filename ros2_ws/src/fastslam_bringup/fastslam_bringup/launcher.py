@@ -18,7 +18,11 @@ The guard survives the command prefix's exec (not a set-user-ID one's).
 Peak memory is each process's ``VmHWM`` (peak resident set size since its exec), sampled
 from ``/proc/<pid>/status`` by a background thread. ``ru_maxrss`` of ``os.wait4`` would
 not do: Linux carries the parent's peak across fork and exec into it, so every child of
-a large process (a test session, a runner holding a bag) would report the parent's.
+a large process (a test session, a runner holding a bag) would report the parent's. The
+same thread samples each process's CPU time (user + system, all its threads, from
+``/proc/<pid>/stat``), so that the CPU a process spent in an interval of the run
+(:meth:`Launcher.cpu_seconds_between`, e.g. the stepping, without the start-up's imports) is
+known without a profiler.
 """
 import os
 import signal
@@ -28,10 +32,12 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 from fastslam_util.dds import dds_environment
 
 MEMORY_SAMPLE_PERIOD_S = 0.05
+CLOCK_TICKS_PER_S = os.sysconf('SC_CLK_TCK')  # the unit of /proc/<pid>/stat's CPU times
 # argv: PARENT_PID COMMAND...: SIGTERM to this process once its parent dies, then exec COMMAND.
 EXIT_WITH_PARENT = '''
 import ctypes, os, signal, sys
@@ -83,6 +89,7 @@ class Launcher:
                          for name, prefix in (prefixes or {}).items()}
         self.processes = {}
         self.peak_memory_kb = {}  # name -> peak resident set size [KiB] seen so far
+        self.cpu_samples = {}  # name -> [(monotonic time [s], CPU time [s])], while it runs
         self._sampler = None  # the thread sampling peak memory while anything runs
         self._sampler_lock = threading.Lock()
 
@@ -104,12 +111,13 @@ class Launcher:
         self.processes[name] = process
         with self._sampler_lock:
             if self._sampler is None:
-                self._sampler = threading.Thread(target=self._sample_memory, daemon=True)
+                self._sampler = threading.Thread(target=self._sample, daemon=True)
                 self._sampler.start()
         return process
 
-    def _sample_memory(self):
-        """Keep each running process's VmHWM in :attr:`peak_memory_kb` while any runs."""
+    def _sample(self):
+        """Keep each running process's VmHWM in :attr:`peak_memory_kb` and its CPU time in
+        :attr:`cpu_samples` while any runs."""
         while True:
             running = False
             for name, process in list(self.processes.items()):
@@ -117,11 +125,25 @@ class Launcher:
                 if peak is not None:
                     running = True
                     self.peak_memory_kb[name] = max(peak, self.peak_memory_kb.get(name, 0))
+                    cpu_s = cpu_seconds(process.pid)
+                    if cpu_s is not None:
+                        self.cpu_samples.setdefault(name, []).append((time.monotonic(), cpu_s))
             with self._sampler_lock:
                 if not running:
                     self._sampler = None
                     return
             time.sleep(MEMORY_SAMPLE_PERIOD_S)
+
+    def cpu_seconds_between(self, name, start_s, end_s):
+        """CPU time [s] process ``name`` spent between two ``time.monotonic()`` instants,
+        from the samples either side of each (every MEMORY_SAMPLE_PERIOD_S); None if the
+        samples do not cover the interval."""
+        samples = self.cpu_samples.get(name, [])
+        if not samples or samples[0][0] > start_s or samples[-1][0] < end_s:
+            return None
+        times = [t for t, _ in samples]
+        cpu = [c for _, c in samples]
+        return float(np.interp(end_s, times, cpu) - np.interp(start_s, times, cpu))
 
     def log_path(self, name):
         return self.log_dir / f'{name}.log'
@@ -193,6 +215,16 @@ class Launcher:
 
     def stop_all(self, timeout_s=10.0):
         self.stop_many(reversed(list(self.processes)), timeout_s)
+
+
+def cpu_seconds(pid):
+    """User + system CPU time [s] of a running process, all threads; None once it exited."""
+    try:
+        with open(f'/proc/{pid}/stat') as stat:
+            fields = stat.read().rsplit(')', 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS_PER_S
 
 
 def peak_resident_kb(pid):

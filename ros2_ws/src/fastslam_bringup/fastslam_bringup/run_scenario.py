@@ -565,9 +565,14 @@ def execute(plan, out, stop):
         timing = {'steps': recorded_steps(out, plan.robots), 'last_step': None,
                   'startup_s': time.monotonic() - started, 'stepping_s': 0.0,
                   'rejected_statuses': {}}
+    window = timing.pop('stepping_window_monotonic_s', None)
+    stepping_cpu = {name: launcher.cpu_seconds_between(name, *window) for name in
+                    launcher.processes} if window else {}
     return {'wall_s': time.monotonic() - started, 'robot_parameters': robot_parameters,
             'peak_memory_mb': {name: round(kb / 1024, 1)
                                for name, kb in launcher.peak_memory_kb.items()},
+            'stepping_cpu_s': {name: round(cpu_s, 3) for name, cpu_s in stepping_cpu.items()
+                               if cpu_s is not None},
             'broker_parameters': plan.broker_parameters() if plan.fusion != 'none' else None,
             'feeder_parameters': feeder_parameters, **timing, 'interrupted': interrupted}
 
@@ -664,6 +669,7 @@ def _run_and_evaluate(plan, out, stop):
         'wall_s': round(info['wall_s'], 3),
         'startup_s': round(info['startup_s'], 3), 'stepping_s': round(info['stepping_s'], 3),
         'rejected_statuses': info['rejected_statuses'], 'peak_memory_mb': info['peak_memory_mb'],
+        'stepping_cpu_s': info['stepping_cpu_s'],
         'replay_of': str(Path(options.replay).resolve()) if options.replay else None,
         'assumed': plan.assumed or None,
         'robot_parameters': info['robot_parameters'],

@@ -285,6 +285,9 @@ class InputFeeder(Node):
         timing = {'steps': self.steps_published,
                   'startup_s': first_step_at - self.started_at,
                   'stepping_s': now - first_step_at,
+                  # CLOCK_MONOTONIC is the machine's: the runner reads its processes' CPU
+                  # time over this window (fastslam_bringup.launcher).
+                  'stepping_window_monotonic_s': [first_step_at, now],
                   'rejected_statuses': dict(sorted(self.rejections.items())),
                   'skipped_inputs': dict(self.skipped_inputs),
                   'last_step': self.last_step, 'interrupted': interrupted}
