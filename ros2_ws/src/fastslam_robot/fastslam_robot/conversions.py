@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 from fastslam_msgs.msg import LandmarkEstimate, LandmarkEstimateArray
-from fastslam_util.cdr import odometry_fields
+from fastslam_util.cdr import SerialisedPath, odometry_fields
 # Shared with the other packages (and re-exported for the node).
 from fastslam_util.conversions import quaternion_of_yaw, set_pose, stamp_to_seconds, yaw_of
-from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Quaternion
+from geometry_msgs.msg import Pose, PoseArray, PoseWithCovarianceStamped, Quaternion
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -71,10 +71,13 @@ def pose_with_covariance_message(mean, covariance, header: Header) -> PoseWithCo
     return msg
 
 
-def pose_stamped_message(mean, header: Header) -> PoseStamped:
-    msg = PoseStamped(header=header)
-    set_pose(msg.pose, mean)
-    return msg
+def append_path_pose(path: SerialisedPath, mean, stamp):
+    """Add the pose estimate ``mean`` (x [m], y [m], th [rad]) stamped ``stamp`` to a robot's
+    path, as :func:`set_pose` fills a ``Pose`` (the path is kept serialised: it is re-sent
+    whole)."""
+    q = quaternion_of_yaw(float(mean[2]))
+    path.append(stamp.sec, stamp.nanosec, (float(mean[0]), float(mean[1]), 0.0),
+                (q.x, q.y, q.z, q.w))
 
 
 def particle_cloud_message(poses, header: Header, msg: PoseArray = None) -> PoseArray:

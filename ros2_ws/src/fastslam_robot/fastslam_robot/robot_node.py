@@ -21,6 +21,7 @@ import time
 import numpy as np
 from builtin_interfaces.msg import Time
 from fastslam_msgs.msg import LandmarkEstimateArray, LandmarkObservationArray, RobotStatus
+from fastslam_util.cdr import SerialisedPath
 from fastslam_util.diagnostics import DiagnosticsPublisher, Health, counts_text
 from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
 from fastslam_util.observation_rules import observation_set_rejection
@@ -212,7 +213,7 @@ class FastSlamNode(Node):
         self.broker_wait_timeouts = 0
         self.round_trip_ms = 0.0  # of the last step, see RobotStatus.fusion_round_trip_ms
         self.estimates_sent_at = None
-        self.path = Path(header=Header(frame_id=self.map_frame))
+        self.path = SerialisedPath(self.map_frame, self.path_max_poses)
         # The last message of each per-step output, refilled for the next (conversions).
         self.map_msg = self.estimates_msg = self.particles_msg = self.markers_msg = None
 
@@ -477,17 +478,15 @@ class FastSlamNode(Node):
             self.estimates_pub.publish(self.estimates_msg)
             self.estimates_sent_at = time.monotonic()
         mean = self.publish_pose(stamp)
-        self.path.header.stamp = header.stamp
-        self.path.poses.append(conversions.pose_stamped_message(mean, header))
-        if 0 < self.path_max_poses < len(self.path.poses):
-            del self.path.poses[0]
+        self.path.stamp = (stamp.sec, stamp.nanosec)
+        conversions.append_path_pose(self.path, mean, stamp)
         estimates = self.slam.landmark_estimates()
         hold = self.required_output_subscribers > 0
         self.map_msg = conversions.landmark_estimates_message(
             estimates, header, self.robot_id, step, (self.robot_id,), self.map_msg)
         publish_latest(self.map_pub, self.map_msg, hold)
         if self.steps_processed % self.visualization_every == 0:
-            publish_latest(self.path_pub, self.path, hold)
+            publish_latest(self.path_pub, self.path.data(), hold)
             # Built only for a subscriber: a stream, unlike the latest-state path and
             # markers, which a viewer joining later gets.
             if self.particles_pub.get_subscription_count() > 0:

@@ -1,7 +1,7 @@
-"""Fields read straight from CDR bytes, and strings written to them, where building the
+"""Fields read straight from CDR bytes, and messages written as them, where building the
 whole rclpy message would cost more than the work done with it: the bag player's index and
 transforms (hundreds of thousands of messages), a robot's odometry (tens of samples per step
-on real data).
+on real data) and its path (re-sent whole, thousands of poses on real data).
 
 Plain CDR (XCDR1) as Fast DDS and rosbag2 write it: a 4-byte encapsulation header (its
 second byte says the byte order), then the fields, each aligned to its size counted from
@@ -73,3 +73,65 @@ def odometry_fields(data):
         raise ValueError(f'truncated CDR data: {error}') from None
     return OdometryFields(frame_id, child_frame_id, sec, nanosec, values[:3],
                           Quaternion(*values[3:]))
+
+
+class SerialisedPath:
+    """A ``nav_msgs/Path`` kept as the bytes rclpy serialises it to (plain CDR, little-endian),
+    one pose appended at a time: re-sending a path re-converts every pose it holds, but kept
+    as bytes a new pose costs its own 72 bytes and the message one copy.
+
+    Every pose's header has the path's frame. In plain CDR a pose's seven float64 are
+    8-aligned and each pose ends 8-aligned, so every pose after the first has the same layout
+    (its "canonical" one, as from an 8-aligned offset); only the first may need other padding,
+    and :meth:`data` lays it out where it falls.
+
+    Parameters
+    ----------
+    frame_id : str
+        The path's frame and its poses'.
+    max_poses : int
+        Poses kept, the latest; 0: all.
+    """
+
+    def __init__(self, frame_id, max_poses=0):
+        self.frame_id, self.max_poses = frame_id, max_poses
+        self.stamp = (0, 0)  # (sec, nanosec) of the path's header
+        frame = bytearray()
+        append_string(frame, frame_id)
+        self._frame = bytes(frame)
+        self._pose_size = len(self._pose_bytes(0, 0, 0, (0.0,) * 7))
+        self._poses = bytearray()  # every pose, canonical layout
+        self.count = 0
+
+    def _pose_bytes(self, offset, sec, nanosec, values):
+        """One ``geometry_msgs/PoseStamped`` laid out from ``offset`` (4-aligned)."""
+        pose = bytearray(struct.pack('<iI', sec, nanosec))
+        pose.extend(self._frame)
+        pose.extend(b'\0' * (-(offset + len(pose)) % 8))
+        pose.extend(struct.pack('<7d', *values))
+        return pose
+
+    def append(self, sec, nanosec, position, orientation):
+        """Add a pose stamped ``(sec, nanosec)``: position (x, y, z) [m], orientation
+        quaternion (x, y, z, w); the oldest goes beyond ``max_poses``."""
+        self._poses.extend(self._pose_bytes(0, sec, nanosec, (*position, *orientation)))
+        self.count += 1
+        if 0 < self.max_poses < self.count:
+            del self._poses[:self._pose_size]
+            self.count -= 1
+
+    def data(self):
+        """The serialised message, with the header stamp :attr:`stamp`."""
+        body = bytearray(struct.pack('<iI', *self.stamp))
+        body.extend(self._frame)
+        body.extend(b'\0' * (-len(body) % 4))
+        body.extend(struct.pack('<I', self.count))
+        if self.count and len(body) % 8:
+            first = self._poses[:self._pose_size]
+            sec, nanosec = struct.unpack_from('<iI', first)
+            body.extend(self._pose_bytes(len(body), sec, nanosec,
+                                         struct.unpack_from('<7d', first, len(first) - 56)))
+            body.extend(memoryview(self._poses)[self._pose_size:])
+        else:
+            body.extend(self._poses)
+        return b'\0\1\0\0' + bytes(body)

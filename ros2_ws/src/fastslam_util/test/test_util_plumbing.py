@@ -109,3 +109,37 @@ def test_serialised_transforms_are_what_rclpy_serialises(frames):
     # Equal but for the padding, which rclpy leaves uninitialised.
     assert deserialize_message(data, TFMessage) == expected
     assert len(data) == len(serialize_message(expected))
+
+
+@pytest.mark.parametrize('frame', ['map', 'm', '', 'abcdefg', 'world_frame_x'])
+@pytest.mark.parametrize('max_poses', [0, 3])
+def test_a_serialised_path_is_the_path_message_rclpy_reads(frame, max_poses):
+    """Every frame length (the first pose's padding differs), the oldest poses dropped: the
+    bytes deserialise to the Path built pose by pose, at the size rclpy serialises it to."""
+    import random
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    from rclpy.serialization import deserialize_message, serialize_message
+    from fastslam_util.cdr import SerialisedPath
+    rng = random.Random(len(frame) + max_poses)
+    path, expected = SerialisedPath(frame, max_poses), Path()
+    expected.header.frame_id = frame
+    for _ in range(7):
+        path.stamp = (expected.header.stamp.sec, expected.header.stamp.nanosec)
+        data = path.data()
+        assert deserialize_message(data, Path) == expected
+        assert len(data) == len(serialize_message(expected))
+        pose = PoseStamped()
+        pose.header.frame_id = frame
+        pose.header.stamp.sec, pose.header.stamp.nanosec = rng.randint(-5, 10**6), rng.randint(
+            0, 999_999_999)
+        values = [rng.uniform(-10.0, 10.0) for _ in range(7)]
+        position, orientation = pose.pose.position, pose.pose.orientation
+        position.x, position.y, position.z = values[:3]
+        orientation.x, orientation.y, orientation.z, orientation.w = values[3:]
+        expected.poses.append(pose)
+        if max_poses:
+            del expected.poses[:-max_poses]
+        expected.header.stamp = pose.header.stamp
+        path.append(pose.header.stamp.sec, pose.header.stamp.nanosec, values[:3], values[3:])
+    assert path.count == len(expected.poses) == (max_poses or 7)
