@@ -76,9 +76,10 @@ def odometry_fields(data):
 
 
 class SerialisedPath:
-    """A ``nav_msgs/Path`` kept as the bytes rclpy serialises it to (plain CDR, little-endian),
-    one pose appended at a time: re-sending a path re-converts every pose it holds, but kept
-    as bytes a new pose costs its own 72 bytes and the message one copy.
+    """A ``nav_msgs/Path`` kept serialised (plain CDR, little-endian: rclpy's bytes, but for
+    the padding, which rclpy leaves unset and this zeroes), one pose appended at a time:
+    re-sending a path re-converts every pose it holds, but kept as bytes a new pose costs its
+    own 72 bytes and the message one copy.
 
     Every pose's header has the path's frame. In plain CDR a pose's seven float64 are
     8-aligned and each pose ends 8-aligned, so every pose after the first has the same layout
@@ -94,7 +95,7 @@ class SerialisedPath:
     """
 
     def __init__(self, frame_id, max_poses=0):
-        self.frame_id, self.max_poses = frame_id, max_poses
+        self.max_poses = max_poses
         self.stamp = (0, 0)  # (sec, nanosec) of the path's header
         frame = bytearray()
         append_string(frame, frame_id)

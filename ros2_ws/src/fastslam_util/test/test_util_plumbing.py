@@ -1,6 +1,7 @@
 """The shared node plumbing: conversions, QoS, descriptors, the log throttle, main(), health,
-the serialised transforms."""
+the serialised transforms and path."""
 import math
+import random
 import subprocess
 import sys
 import time
@@ -8,10 +9,12 @@ from types import SimpleNamespace
 
 import pytest
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Pose
+from geometry_msgs.msg import Point, Pose, PoseStamped
+from nav_msgs.msg import Path
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
 
-from fastslam_util import conversions, diagnostics, node, parameters, qos, tf
+from fastslam_util import cdr, conversions, diagnostics, node, parameters, qos, tf
 
 
 @pytest.mark.parametrize('seconds', [0.0, 1.0, 12.5, 1e-9, 1234567.000000001, 1.9999999996])
@@ -92,7 +95,6 @@ def test_health_is_as_bad_as_its_worst_reason_and_says_the_worst_first():
                                     [('robot1/odom', 'robot1/base_link'), ('o', 'b'),
                                      ('a_longer_frame', 'x'), ('abc', 'abcd')]])
 def test_serialised_transforms_are_what_rclpy_serialises(frames):
-    from rclpy.serialization import deserialize_message, serialize_message
     from tf2_msgs.msg import TFMessage
     transforms = [(parent, child, 1700000000 + i, 123456789 * i % 10**9,
                    (1.5 * i, -2.25, 0.0), (0.0, 0.0, math.sin(0.3 * i), math.cos(0.3 * i)))
@@ -116,13 +118,8 @@ def test_serialised_transforms_are_what_rclpy_serialises(frames):
 def test_a_serialised_path_is_the_path_message_rclpy_reads(frame, max_poses):
     """Every frame length (the first pose's padding differs), the oldest poses dropped: the
     bytes deserialise to the Path built pose by pose, at the size rclpy serialises it to."""
-    import random
-    from geometry_msgs.msg import PoseStamped
-    from nav_msgs.msg import Path
-    from rclpy.serialization import deserialize_message, serialize_message
-    from fastslam_util.cdr import SerialisedPath
     rng = random.Random(len(frame) + max_poses)
-    path, expected = SerialisedPath(frame, max_poses), Path()
+    path, expected = cdr.SerialisedPath(frame, max_poses), Path()
     expected.header.frame_id = frame
     for _ in range(7):
         path.stamp = (expected.header.stamp.sec, expected.header.stamp.nanosec)
