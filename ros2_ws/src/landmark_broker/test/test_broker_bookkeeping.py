@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from landmark_broker.core import (
-    FUSION_STRATEGIES, BrokerConfig, InvalidConfigError, LandmarkBroker)
+    FUSION_STRATEGIES, BrokerConfig, InvalidConfigError, InvalidEstimateError, LandmarkBroker,
+    validate_estimate, validate_estimates)
 
 TIMEOUT_S = 5.0
 GOOD_COVARIANCE = [[0.5, 0.1], [0.1, 0.4]]
@@ -99,7 +100,7 @@ def test_the_allow_list_rejects_other_robots():
     assert broker.fuse(0.0) == {}
 
 
-@pytest.mark.parametrize('mean, covariance, landmark_id, count, reason', [
+BAD_ESTIMATES = [
     ([np.nan, 0.0], GOOD_COVARIANCE, 5, 1, 'estimate_non_finite'),
     ([np.inf, 0.0], GOOD_COVARIANCE, 5, 1, 'estimate_non_finite'),
     ([0.0, 0.0], [[np.nan, 0.0], [0.0, 1.0]], 5, 1, 'covariance_non_finite'),
@@ -118,7 +119,10 @@ def test_the_allow_list_rejects_other_robots():
     ([0.0, 0.0], GOOD_COVARIANCE, 5, 0, 'observation_count_invalid'),
     ([0.0, 0.0], GOOD_COVARIANCE, 5, 2.5, 'observation_count_invalid'),
     ([0.0, 0.0], GOOD_COVARIANCE, 5, np.nan, 'observation_count_invalid'),
-])
+]
+
+
+@pytest.mark.parametrize('mean, covariance, landmark_id, count, reason', BAD_ESTIMATES)
 def test_a_bad_estimate_is_rejected_and_counted_and_the_others_are_kept(
         mean, covariance, landmark_id, count, reason):
     broker = make_broker(max_landmark_id=1000)
@@ -368,3 +372,21 @@ def test_an_invalid_config_raises_a_value_error_naming_the_field(field, value):
 def test_a_valid_config_validates_to_itself():
     config = BrokerConfig(allowed_robots=('r1', 'r2'), max_landmark_id=np.int64(23))
     assert config.validate() is config
+
+
+@pytest.mark.parametrize('mean, covariance, landmark_id, count, reason', BAD_ESTIMATES)
+def test_estimates_checked_at_once_fail_as_the_bad_one_alone(
+        mean, covariance, landmark_id, count, reason):
+    """validate_estimates over good estimates and one bad one raises the bad one's reason and
+    message, as validate_estimate of it alone; over the good ones alone, nothing."""
+    ids = np.array([1, landmark_id, 2], dtype=np.int64)
+    means = np.array([[1.0, 2.0], mean, [2.0, 4.0]])
+    covariances = np.array([GOOD_COVARIANCE, covariance, GOOD_COVARIANCE])
+    counts = np.array([1, count, 1], dtype=float)
+    with pytest.raises(InvalidEstimateError) as alone:
+        validate_estimate(landmark_id, means[1], covariances[1], counts[1], 1000)
+    with pytest.raises(InvalidEstimateError) as together:
+        validate_estimates(ids, means, covariances, counts, 1000)
+    assert together.value.reason == alone.value.reason == reason
+    assert str(together.value) == str(alone.value)
+    validate_estimates(ids[[0, 2]], means[[0, 2]], covariances[[0, 2]], counts[[0, 2]], 1000)

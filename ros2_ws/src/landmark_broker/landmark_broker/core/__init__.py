@@ -9,7 +9,8 @@ from .estimates import FusedLandmark, LandmarkReport
 from .fusion import (
     FUSION_STRATEGIES, covariance_intersection_weights, fuse, fuse_covariance_intersection,
     fuse_inverse_covariance, fuse_mean)
-from .validation import InvalidConfigError, InvalidEstimateError, validate_estimate
+from .validation import (InvalidConfigError, InvalidEstimateError, validate_estimate,
+                         validate_estimates)
 
 __all__ = [
     'BrokerConfig',
@@ -27,4 +28,5 @@ __all__ = [
     'fuse_inverse_covariance',
     'fuse_mean',
     'validate_estimate',
+    'validate_estimates',
 ]

@@ -72,8 +72,8 @@ from .channel_filter import ChannelFilter
 from .estimates import FusedLandmark, LandmarkReport, read_only_array
 from .fusion import FUSION_STRATEGIES, fuse_covariance_intersection, fuse_mean, symmetrised
 from .validation import (
-    MAX_CONDITION_NUMBER, SYMMETRY_RTOL, InvalidConfigError, InvalidEstimateError, all_valid,
-    validate_estimate)
+    MAX_CONDITION_NUMBER, SYMMETRY_RTOL, InvalidConfigError, InvalidEstimateError,
+    validate_estimate, validate_estimates)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -287,10 +287,14 @@ class LandmarkBroker:
 
         ids, id_occurrences = np.unique(landmark_ids, return_counts=True)
         duplicated_ids = set(ids[id_occurrences > 1].tolist())
-        # A report valid as a whole (the rule) is not checked again entry by entry.
-        valid = not duplicated_ids and all_valid(
-            landmark_ids, means, covariances, observation_counts, self.config.max_landmark_id,
-            self.config.symmetry_rtol, self.config.max_condition_number)
+        limits = (self.config.max_landmark_id, self.config.symmetry_rtol,
+                  self.config.max_condition_number)
+        # A report valid as a whole is not checked again entry by entry.
+        try:
+            validate_estimates(landmark_ids, means, covariances, observation_counts, *limits)
+            valid = not duplicated_ids
+        except InvalidEstimateError:
+            valid = False
         rejections = []
         accepted = 0
         for landmark_id, mean, covariance, symmetric, count in zip(
@@ -301,9 +305,7 @@ class LandmarkBroker:
                     raise InvalidEstimateError('landmark_id_duplicate',
                                                f'landmark id {landmark_id} repeated in a message')
                 if not valid:
-                    validate_estimate(landmark_id, mean, covariance, count,
-                                      self.config.max_landmark_id, self.config.symmetry_rtol,
-                                      self.config.max_condition_number)
+                    validate_estimate(landmark_id, mean, covariance, count, *limits)
             except InvalidEstimateError as error:
                 self._rejection_counts[error.reason] += 1
                 rejections.append(Rejection(error.reason, landmark_id))

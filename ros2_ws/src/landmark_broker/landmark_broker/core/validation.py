@@ -1,8 +1,9 @@
 """Checks of one landmark estimate, and the errors the broker core raises.
 
 A landmark estimate is a world-frame mean ``(2,)`` [m], a covariance ``(2, 2)`` [m^2]
-and an observation count. :func:`validate_estimate` raises
-:class:`InvalidEstimateError` with one machine-readable ``reason``, checked in this order:
+and an observation count. :func:`validate_estimate` (one) and :func:`validate_estimates`
+(several at once) raise :class:`InvalidEstimateError` with one machine-readable ``reason``,
+checked in this order:
 
 ==================================== ================================================
 reason                               raised when
@@ -20,15 +21,13 @@ reason                               raised when
 
 The broker adds message-level reasons of its own (see :mod:`.broker`).
 """
-import math
-
 import numpy as np
 from fastslam_util.errors import ConfigError, InvalidInputError
 from fastslam_util.rules import (MAX_ABS_COORDINATE_M, MAX_CONDITION_NUMBER, SYMMETRY_RTOL,
                                  covariance_problem)
 
 __all__ = ['MAX_ABS_COORDINATE_M', 'MAX_CONDITION_NUMBER', 'SYMMETRY_RTOL',
-           'InvalidConfigError', 'InvalidEstimateError', 'all_valid', 'validate_estimate']
+           'InvalidConfigError', 'InvalidEstimateError', 'validate_estimate', 'validate_estimates']
 
 
 class InvalidEstimateError(InvalidInputError):
@@ -41,7 +40,7 @@ class InvalidConfigError(ConfigError):
 
 def validate_estimate(landmark_id, mean, covariance, observation_count, max_landmark_id,
                       symmetry_rtol=SYMMETRY_RTOL, max_condition_number=MAX_CONDITION_NUMBER):
-    """Raise if one landmark estimate cannot be fused.
+    """Raise if one landmark estimate cannot be fused (:func:`validate_estimates` of one).
 
     Parameters
     ----------
@@ -63,30 +62,15 @@ def validate_estimate(landmark_id, mean, covariance, observation_count, max_land
     InvalidEstimateError
         With the first failing reason of the module docstring, checked in its order.
     """
-    if landmark_id < 0:
-        raise InvalidEstimateError('landmark_id_negative', f'landmark id {landmark_id} < 0')
-    if landmark_id > max_landmark_id:
-        raise InvalidEstimateError(
-            'landmark_id_out_of_range', f'landmark id {landmark_id} > {max_landmark_id}')
-    if not np.all(np.isfinite(mean)):
-        raise InvalidEstimateError('estimate_non_finite', f'mean {mean} is not finite')
-    if np.abs(mean).max() > MAX_ABS_COORDINATE_M:
-        raise InvalidEstimateError('estimate_out_of_range',
-                                   f'mean {mean} beyond {MAX_ABS_COORDINATE_M} m')
-    problem = covariance_problem(covariance, symmetry_rtol=symmetry_rtol,
-                                 max_condition_number=max_condition_number)
-    if problem is not None:
-        raise InvalidEstimateError(problem, f'covariance {np.asarray(covariance).tolist()}')
-    count = float(observation_count)
-    if not (math.isfinite(count) and count >= 1.0 and count == math.floor(count)):
-        raise InvalidEstimateError(
-            'observation_count_invalid',
-            f'observation count {observation_count} is not an integer >= 1')
+    validate_estimates(np.array([landmark_id]), np.asarray(mean, dtype=float)[np.newaxis],
+                       np.asarray(covariance, dtype=float)[np.newaxis],
+                       np.array([observation_count], dtype=float), max_landmark_id,
+                       symmetry_rtol, max_condition_number)
 
 
-def all_valid(landmark_ids, means, covariances, observation_counts, max_landmark_id,
-              symmetry_rtol=SYMMETRY_RTOL, max_condition_number=MAX_CONDITION_NUMBER):
-    """True if :func:`validate_estimate` passes every one of K estimates (checked at once).
+def validate_estimates(landmark_ids, means, covariances, observation_counts, max_landmark_id,
+                       symmetry_rtol=SYMMETRY_RTOL, max_condition_number=MAX_CONDITION_NUMBER):
+    """Raise if any of K landmark estimates cannot be fused, checking them all at once.
 
     Parameters
     ----------
@@ -96,12 +80,42 @@ def all_valid(landmark_ids, means, covariances, observation_counts, max_landmark
     observation_counts : numpy.ndarray of float, shape (K,)
     max_landmark_id, symmetry_rtol, max_condition_number
         As :func:`validate_estimate`.
+
+    Raises
+    ------
+    InvalidEstimateError
+        With the first reason of the module docstring that any estimate fails (each check
+        is applied to all of them before the next), naming the first estimate that fails it.
     """
+    def first(bad):
+        return int(np.flatnonzero(bad)[0])
+
+    if (landmark_ids < 0).any():
+        raise InvalidEstimateError(
+            'landmark_id_negative', f'landmark id {landmark_ids[first(landmark_ids < 0)]} < 0')
+    if (landmark_ids > max_landmark_id).any():
+        raise InvalidEstimateError(
+            'landmark_id_out_of_range',
+            f'landmark id {landmark_ids[first(landmark_ids > max_landmark_id)]} > '
+            f'{max_landmark_id}')
+    finite = np.isfinite(means).all(axis=1)
+    if not finite.all():
+        raise InvalidEstimateError('estimate_non_finite',
+                                   f'mean {means[first(~finite)]} is not finite')
+    beyond = np.abs(means).max(axis=1) > MAX_ABS_COORDINATE_M
+    if beyond.any():
+        raise InvalidEstimateError('estimate_out_of_range',
+                                   f'mean {means[first(beyond)]} beyond {MAX_ABS_COORDINATE_M} m')
+    problem = covariance_problem(covariances, symmetry_rtol=symmetry_rtol,
+                                 max_condition_number=max_condition_number)
+    if problem is not None:
+        failing = next(c for c in covariances if covariance_problem(
+            c, symmetry_rtol=symmetry_rtol, max_condition_number=max_condition_number) == problem)
+        raise InvalidEstimateError(problem, f'covariance {failing.tolist()}')
     with np.errstate(invalid='ignore'):
-        return bool(
-            ((landmark_ids >= 0) & (landmark_ids <= max_landmark_id)).all()
-            and np.isfinite(means).all() and (np.abs(means) <= MAX_ABS_COORDINATE_M).all()
-            and covariance_problem(covariances, symmetry_rtol=symmetry_rtol,
-                                   max_condition_number=max_condition_number) is None
-            and (np.isfinite(observation_counts) & (observation_counts >= 1.0)
-                 & (observation_counts == np.floor(observation_counts))).all())
+        counted = (np.isfinite(observation_counts) & (observation_counts >= 1.0)
+                   & (observation_counts == np.floor(observation_counts)))
+    if not counted.all():
+        raise InvalidEstimateError(
+            'observation_count_invalid',
+            f'observation count {observation_counts[first(~counted)]} is not an integer >= 1')
