@@ -901,29 +901,19 @@ class FastSlam:
     def _checked_estimates(self, landmark_ids, means, covariances):
         """``[(id, mean, symmetrised cov)]`` of external estimates, checked at once when
         they are all valid; else entry by entry, raising the first entry's first problem."""
-        ids = list(landmark_ids)
-        if ids and all(isinstance(i, (int, np.integer)) and not isinstance(i, (bool, np.bool_))
-                       and INT64_MIN <= i <= INT64_MAX for i in ids):
-            try:
-                mean_array = np.asarray(means, dtype=float)
-                cov_array = np.asarray(covariances, dtype=float)
-                self.check_external_estimates(np.array(ids, dtype=np.int64), mean_array,
-                                              cov_array)
-            except (InvalidEstimateError, ValueError, TypeError):
-                pass  # which entry, and why: below
-            else:
-                symmetric = 0.5 * (cov_array + np.swapaxes(cov_array, -1, -2))
-                return [(int(i), mean, cov) for i, mean, cov in zip(ids, mean_array, symmetric)]
-        return [self._checked_estimate(*estimate)
-                for estimate in zip(landmark_ids, means, covariances)]
+        try:
+            ids = [_checked_id(landmark_id) for landmark_id in landmark_ids]
+            mean_array = np.asarray(means, dtype=float)
+            cov_array = np.asarray(covariances, dtype=float)
+            self.check_external_estimates(np.array(ids, dtype=np.int64), mean_array, cov_array)
+        except (InvalidEstimateError, ValueError, TypeError):
+            return [self._checked_estimate(*estimate)
+                    for estimate in zip(landmark_ids, means, covariances)]
+        symmetric = 0.5 * (cov_array + np.swapaxes(cov_array, -1, -2))
+        return list(zip(ids, mean_array, symmetric))
 
     def _checked_estimate(self, landmark_id, mean, cov):
-        if isinstance(landmark_id, (bool, np.bool_)) or not isinstance(
-                landmark_id, (int, np.integer)):
-            raise InvalidEstimateError('landmark_id_not_integer', f'got {landmark_id!r}')
-        landmark_id = int(landmark_id)
-        if not INT64_MIN <= landmark_id <= INT64_MAX:
-            raise InvalidEstimateError('landmark_id_out_of_range', f'got {landmark_id}')
+        landmark_id = _checked_id(landmark_id)
         mean = np.asarray(mean, dtype=float)
         cov = np.asarray(cov, dtype=float)
         self.check_external_estimates(np.array([landmark_id]), mean[np.newaxis],
@@ -1428,3 +1418,14 @@ def _read_only(array):
     view = array.view()
     view.flags.writeable = False
     return view
+
+
+def _checked_id(landmark_id):
+    """An external estimate's landmark id as an int; InvalidEstimateError if it is none."""
+    if isinstance(landmark_id, (bool, np.bool_)) or not isinstance(
+            landmark_id, (int, np.integer)):
+        raise InvalidEstimateError('landmark_id_not_integer', f'got {landmark_id!r}')
+    landmark_id = int(landmark_id)
+    if not INT64_MIN <= landmark_id <= INT64_MAX:
+        raise InvalidEstimateError('landmark_id_out_of_range', f'got {landmark_id}')
+    return landmark_id
