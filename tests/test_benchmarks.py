@@ -35,6 +35,14 @@ FUSION_LOOP_LINES = [
     # the unprofiled CPU per step of every process, their total and the machine's ceiling
     rf'step_cpu scenario=paper_two_robots( \w+={NUMBER}){{5}} total_ms_per_step={NUMBER} '
     rf'cores=\d+ cpu_bound_steps_per_s={NUMBER}',
+    # the protocol's floor: every message of its loop recorded, its CPU per process
+    rf'protocol_floor scenario=paper_two_robots robots=2 particles=20 recorder=on steps=100 '
+    rf'steps_per_s={NUMBER} messages_per_step=7 recorded_per_step=7',
+    rf'step_cpu_protocol scenario=paper_two_robots recorder={NUMBER} broker={NUMBER} '
+    rf'robot1={NUMBER} robot2={NUMBER} feeder={NUMBER} total_ms_per_step={NUMBER} cores=\d+ '
+    rf'cpu_bound_steps_per_s={NUMBER}',
+    rf'protocol_ratio scenario=paper_two_robots protocol_ratio_to_floor={NUMBER} '
+    rf'loop_ratio_to_protocol={NUMBER}',
     # every node of the run profiled, each part of its step present
     *(rf'step_breakdown scenario=paper_two_robots node={node} ms_per_step={NUMBER}'
       + ''.join(rf' {part}={NUMBER}' for part in ('core', 'messages', 'publish', 'executor',

@@ -4,7 +4,7 @@ broker as processes.
 
     python tools/bench_fusion_loop.py [--scenarios paper_two_robots,four_robots,eight_robots]
                                       [--particles 100] [--fusion covariance_intersection]
-                                      [--no-breakdown] [--quick]
+                                      [--no-breakdown] [--no-protocol-floor] [--quick]
 
 For each scenario, one recorded run through run_scenario; prints one line per scenario:
 
@@ -51,9 +51,20 @@ the DDS threads), ``waiting`` the loop's wall time off the CPU (idle, waiting fo
 nodes or, on a loaded machine, for a core). The profiler slows Python code, so its shares
 say where the time goes; its ``ms_per_step`` is not the unprofiled rate.
 
+**The protocol's floor** (tools/protocol_floor.py, unless --no-protocol-floor), measured
+after each scenario: the loop's exchange of messages alone (observations, estimates, the
+fused map, the step's report, all recorded) with the real filter step and nothing else, a
+rate no implementation of the nodes in rclpy exceeds on this machine::
+
+    protocol_floor scenario=S ... steps_per_s=P ...       step_cpu_protocol scenario=S ...
+    protocol_ratio scenario=S protocol_ratio_to_floor=P/F loop_ratio_to_protocol=X/P
+
+and ``protocol_ratio_to_paper_two_robots`` in the scaling line.
+
 The load test of the reliability issue: --scenarios eight_robots --particles 500.
---quick runs paper_two_robots alone with 20 particles and 200 round trips (the same lines;
-CI runs it so that the benchmark cannot rot, and asserts no timing). The ROS domain is
+--quick runs paper_two_robots alone with 20 particles, 200 round trips and a protocol's floor
+of 100 steps (the same lines; CI runs it so that the benchmark cannot rot, and asserts no
+timing). The ROS domain is
 ROS_DOMAIN_ID's (42 if unset).
 """
 import argparse
@@ -75,9 +86,11 @@ from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path
 from fastslam_sim.core.world import simulate
 from fastslam_util.dds import dds_environment
 
+import protocol_floor  # noqa: E402 (tools/, beside this script)
+
 FULL = {'scenarios': 'paper_two_robots,four_robots,eight_robots', 'particles': 100,
-        'round_trips': 1000}
-QUICK = {'scenarios': 'paper_two_robots', 'particles': 20, 'round_trips': 200}
+        'round_trips': 1000, 'steps': None}
+QUICK = {'scenarios': 'paper_two_robots', 'particles': 20, 'round_trips': 200, 'steps': 100}
 PING_TOPIC, PONG_TOPIC = '/bench_floor/ping', '/bench_floor/pong'
 WARM_UP_ROUND_TRIPS = 20
 CORES = len(os.sched_getaffinity(0))
@@ -204,6 +217,8 @@ def main():
                         help='ping-pong round trips of the floor (default 1000)')
     parser.add_argument('--no-breakdown', action='store_true',
                         help='skip the profiled second run of each scenario')
+    parser.add_argument('--no-protocol-floor', action='store_true',
+                        help="skip the protocol's floor after each scenario")
     parser.add_argument('--keep', metavar='DIR',
                         help='keep each run (bag, logs) in DIR/<scenario> instead of discarding it')
     parser.add_argument('--quick', action='store_true',
@@ -220,7 +235,7 @@ def main():
                                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42')))
     round_trip_ms = dds_round_trip(env, args.round_trips or quick['round_trips'])
     print(f'fusion_loop_floor dds_round_trip_ms_median={round_trip_ms:.3f}', flush=True)
-    rates = {}
+    rates, protocol_rates = {}, {}
     with tempfile.TemporaryDirectory() as work:
         for scenario in args.scenarios.split(','):
             filter_ms = filter_ms_per_step(scenario, args.particles)
@@ -252,6 +267,15 @@ def main():
                 f'{name}={ms:.2f}' for name, ms in cpu_ms.items())
                 + f' total_ms_per_step={total_ms:.2f} cores={CORES} '
                 f'cpu_bound_steps_per_s={CORES * 1e3 / total_ms:.1f}', flush=True)
+            if not args.no_protocol_floor:
+                protocol = protocol_floor.measure(scenario, args.particles, steps=quick['steps'],
+                                                  env=env)
+                protocol_rates[scenario] = protocol['steps_per_s']
+                for line in protocol_floor.report_lines(protocol):
+                    print(line, flush=True)
+                print(f'protocol_ratio scenario={scenario} protocol_ratio_to_floor='
+                      f'{protocol["steps_per_s"] / floor:.2f} loop_ratio_to_protocol='
+                      f'{rate / protocol["steps_per_s"]:.2f}', flush=True)
             if args.no_breakdown:
                 continue
             profiles = Path(work, f'{scenario}_profiles')
@@ -265,8 +289,11 @@ def main():
                       + ' '.join(f'{k}={v:.3f}' for k, v in parts.items()), flush=True)
     for scenario, rate in rates.items():
         if 'paper_two_robots' in rates and scenario != 'paper_two_robots':
+            protocol = (f' protocol_ratio_to_paper_two_robots='
+                        f'{protocol_rates[scenario] / protocol_rates["paper_two_robots"]:.2f}'
+                        if protocol_rates else '')
             print(f'fusion_loop_scaling scenario={scenario} ratio_to_paper_two_robots='
-                  f'{rate / rates["paper_two_robots"]:.2f}', flush=True)
+                  f'{rate / rates["paper_two_robots"]:.2f}{protocol}', flush=True)
     return 0
 
 
