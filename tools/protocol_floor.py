@@ -27,7 +27,9 @@ what any implementation of the nodes with rclpy can reach on this machine. Print
 is ROS_DOMAIN_ID's (42 if unset).
 """
 import argparse
+import json
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -40,6 +42,10 @@ ESTIMATES_TOPIC = f'{PREFIX}/estimates'
 FUSED_TOPIC = f'{PREFIX}/fused'
 CORES = len(os.sched_getaffinity(0))
 DEPTH = 1000
+# Robots and broker stay up after their last step until stopped, so that the launcher's CPU
+# samples cover the feeder's whole stepping window; blocked before any thread starts.
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+FEEDER_POLL_S = 0.5  # how often the others are checked for an early exit while stepping
 
 
 def input_topic(name):
@@ -66,10 +72,12 @@ def _spin_until(executor, condition):
         executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
 
 
-def _finish(node, executor):
+def _finish(node, executor, until_stopped=False):
     import rclpy
     from fastslam_util.node import wait_for_acknowledgements
     wait_for_acknowledgements(node)
+    if until_stopped:
+        signal.sigwait(STOP_SIGNALS)
     executor.shutdown()
     node.destroy_node()
     rclpy.shutdown()
@@ -122,7 +130,7 @@ def robot(name, scenario_name, particles, steps, readers):
                 and status_pub.get_subscription_count() >= 1 + readers)
     node.create_subscription(LandmarkObservationArray, input_topic(name), on_input, qos)
     _spin_until(executor, lambda: len(done) >= steps)
-    _finish(node, executor)
+    _finish(node, executor, until_stopped=True)
 
 
 def broker(robots, steps, readers):
@@ -147,11 +155,12 @@ def broker(robots, steps, readers):
     _spin_until(executor, lambda: fused_pub.get_subscription_count() >= robots + readers)
     node.create_subscription(LandmarkEstimateArray, ESTIMATES_TOPIC, on_estimates, qos)
     _spin_until(executor, lambda: len(sent) >= steps)
-    _finish(node, executor)
+    _finish(node, executor, until_stopped=True)
 
 
 def feeder(scenario_name, steps, readers):
-    """Steps the loop; prints its stepping window (CLOCK_MONOTONIC) as one YAML line."""
+    """Steps the loop; prints its stepping window (CLOCK_MONOTONIC) and its own CPU time in
+    it (all threads) as one JSON line."""
     from fastslam_msgs.msg import LandmarkObservation, LandmarkObservationArray, RobotStatus
     from fastslam_util.qos import LATCHED_QOS, reliable_keep_last
     from std_msgs.msg import Bool
@@ -180,14 +189,14 @@ def feeder(scenario_name, steps, readers):
         for step, (ids, xy) in enumerate(run.observations[name][:steps])] for name in names}
     _spin_until(executor, lambda: (ready or not readers) and all(
         publisher.get_subscription_count() >= 1 + readers for publisher in inputs.values()))
-    started = time.monotonic()
+    started, cpu_started = time.monotonic(), time.process_time()
     for step in range(steps):
         for name in names:
             inputs[name].publish(messages[name][step])
         _spin_until(executor, lambda: min(reported.values()) >= step)
-    ended = time.monotonic()
-    print(yaml.safe_dump({'start_monotonic_s': started, 'end_monotonic_s': ended,
-                          'steps': steps}, default_flow_style=True), flush=True)
+    ended, cpu_ended = time.monotonic(), time.process_time()
+    print(json.dumps({'start_monotonic_s': started, 'end_monotonic_s': ended,
+                      'cpu_s': cpu_ended - cpu_started, 'steps': steps}), flush=True)
     _finish(node, executor)
 
 
@@ -222,22 +231,20 @@ def measure(scenario_name, particles=100, recorder=True, steps=None, env=None):
                 launcher.start(name, [*me, 'robot', name, scenario_name, str(particles),
                                       *common])
             launcher.start('feeder', [*me, 'feeder', scenario_name, *common])
-            for name in ['feeder', 'broker', *names]:
-                if launcher.wait(name, timeout_s=600) != 0:
-                    raise RuntimeError(f'protocol floor: {name} failed: '
-                                       f'{launcher.log_path(name).read_text()[-2000:]}')
-            feeder_log = launcher.log_path('feeder').read_text().strip()
-            window = yaml.safe_load(feeder_log.splitlines()[-1])
-            counts = {}
-            if recorder:
-                if launcher.stop('recorder', timeout_s=60) != 0:
-                    raise RuntimeError('protocol floor: the recorder failed')
-                counts = topic_counts(bag)
+            others = [*(['recorder'] if recorder else []), 'broker', *names]
+            while launcher.wait('feeder', timeout_s=FEEDER_POLL_S) is None:
+                _check_running(launcher, others)
+            _check_exit(launcher, 'feeder', launcher.poll('feeder'))
+            window = json.loads(launcher.log_path('feeder').read_text().strip().splitlines()[-1])
+            start, end = window['start_monotonic_s'], window['end_monotonic_s']
+            cpu_ms = {name: 1e3 * launcher.cpu_seconds_between(name, start, end) / steps
+                      for name in others}
+            cpu_ms['feeder'] = 1e3 * window['cpu_s'] / steps
+            for name, code in launcher.stop_many(others, timeout_s=60).items():
+                _check_exit(launcher, name, code)
+            counts = topic_counts(bag) if recorder else {}
         finally:
             launcher.stop_all()
-        start, end = window['start_monotonic_s'], window['end_monotonic_s']
-        cpu_ms = {name: 1e3 * launcher.cpu_seconds_between(name, start, end) / steps
-                  for name in (['recorder'] if recorder else []) + ['broker', *names, 'feeder']}
     robots = len(names)
     expected = {**{input_topic(n): steps for n in names}, ESTIMATES_TOPIC: robots * steps,
                 FUSED_TOPIC: steps, **{status_topic(n): steps for n in names}}
@@ -249,6 +256,18 @@ def measure(scenario_name, particles=100, recorder=True, steps=None, env=None):
             'messages_per_step': 3 * robots + 1, 'recorded_per_step': sum(counts.values()) / steps,
             'cpu_ms': cpu_ms, 'total_ms_per_step': total_ms,
             'cpu_bound_steps_per_s': CORES * 1e3 / total_ms}
+
+
+def _check_running(launcher, names):
+    for name in names:
+        _check_exit(launcher, name, launcher.poll(name), running=True)
+
+
+def _check_exit(launcher, name, code, running=False):
+    """Raise with the end of the process's log if it failed (or, ``running``, exited)."""
+    if code is not None and (running or code != 0):
+        raise RuntimeError(f'protocol floor: {name} exited with {code}: '
+                           f'{launcher.log_path(name).read_text()[-2000:]}')
 
 
 def report_lines(result):
@@ -276,6 +295,8 @@ def main():
     args = parser.parse_args()
     if args.role:
         role, *rest = args.role
+        if role in ('robot', 'broker'):
+            signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
         if role == 'robot':
             name, scenario, particles, steps, readers = rest
             return robot(name, scenario, int(particles), int(steps), int(readers))
