@@ -15,8 +15,10 @@ all of it unless --no-recorder; its bag's counts are checked (nothing lost).
 
 This is strictly less than the system does: no odometry, ground truth, clock, ``/tf``, pose,
 path, map or marker messages, no conversions of messages to or from arrays, no fusion, no
-correction by the fused map, no error-model moments for the estimates. So its rate bounds
-what any implementation of the nodes with rclpy can reach on this machine. Prints::
+correction by the fused map, no error-model moments for the estimates. So nodes in rclpy
+with this executor and these QoS that do all the system does step no faster on this
+machine. Robots and broker stay up after their last step until stopped, the feeder exits
+after its window. Prints::
 
     protocol_floor scenario=S robots=R particles=N recorder=on steps=K steps_per_s=X
                    messages_per_step=M recorded_per_step=C
