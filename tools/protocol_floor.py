@@ -72,6 +72,9 @@ def _spin_until(executor, condition):
     from fastslam_util.node import SPIN_TIMEOUT_S
     while not condition():
         executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        stopped = STOP_SIGNALS & signal.sigpending()  # blocked in robots and broker
+        if stopped:
+            sys.exit(128 + min(stopped))  # stopped before the last step
 
 
 def _finish(node, executor, until_stopped=False):
@@ -310,8 +313,12 @@ def main():
     from fastslam_util.dds import dds_environment
     env = dds_environment(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42')))
-    for line in report_lines(measure(args.scenario, args.particles, not args.no_recorder,
-                                     args.steps, env)):
+    try:
+        result = measure(args.scenario, args.particles, not args.no_recorder, args.steps, env)
+    except KeyboardInterrupt:  # the processes were stopped on the way out (measure)
+        print('protocol_floor: interrupted', file=sys.stderr)
+        return 130
+    for line in report_lines(result):
         print(line, flush=True)
     return 0
 
