@@ -26,7 +26,8 @@ reason                               raised when
 ``covariance_out_of_range``          the smallest eigenvalue is below ``MIN_VARIANCE``
 ==================================== =====================================================
 
-The eigenvalues are those of the symmetric part, ``(P + P^T) / 2``. Within these bounds
+The eigenvalues are those of the symmetric part, ``(P + P^T) / 2`` (:func:`symmetrised`,
+which is also what the cores keep of a covariance they accept). Within these bounds
 the inverse (information) form ``P^-1`` and its sums over a few robots stay finite and
 keep their precision, and every determinant stays far from underflow. A positive
 *semi*definite matrix (a noise covariance that may be zero) passes the same first three
@@ -73,6 +74,20 @@ def wrap_angle(angle):
     # The remainder of a tiny negative sum can round up to 2 pi, which would give pi.
     wrapped = np.where(wrapped >= math.pi, wrapped - TWO_PI, wrapped)
     return wrapped if wrapped.ndim else float(wrapped)
+
+
+def symmetrised(matrices):
+    """Symmetric part ``(A + A^T) / 2`` of one or several square matrices.
+
+    Parameters
+    ----------
+    matrices : numpy.ndarray, shape (..., n, n)
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., n, n)
+    """
+    return 0.5 * (matrices + np.swapaxes(matrices, -1, -2))
 
 
 def _eigenvalues(c):

@@ -42,6 +42,8 @@ import math
 
 import numpy as np
 
+from .models import symmetrised
+
 POSE_DIMENSION = 3
 # Largest condition number of the linear system of a correction (the same bound the broker
 # puts on a covariance): beyond it the correction is ill-defined and skipped.
@@ -213,7 +215,7 @@ class ErrorModel:
         cross = jacobian @ covariance[:POSE_DIMENSION, :size]
         covariance[size:grown, :size] = cross
         covariance[:size, size:grown] = cross.T
-        covariance[size:grown, size:grown] = _symmetrised(
+        covariance[size:grown, size:grown] = symmetrised(
             cross[:, :POSE_DIMENSION] @ jacobian.T + _block_diagonal(world_noise, count))
         self._size = grown
 
@@ -312,7 +314,7 @@ class ErrorModel:
         block = top[:, rows] @ transform.T + added_noise
         covariance[rows, :size] = top
         covariance[:size, rows] = top.T
-        covariance[rows[:, None], rows] = 0.5 * (block + block.T)
+        covariance[rows[:, None], rows] = symmetrised(block)
 
     def _reserve(self, landmarks):
         needed = POSE_DIMENSION + 2 * landmarks
@@ -440,6 +442,3 @@ def _inverse_2x2(matrices):
     inverse[:, 0, 0], inverse[:, 0, 1], inverse[:, 1, 0], inverse[:, 1, 1] = d, -b, -c, a
     return inverse / (a * d - b * c)[:, None, None]
 
-
-def _symmetrised(matrix):
-    return 0.5 * (matrix + matrix.T)

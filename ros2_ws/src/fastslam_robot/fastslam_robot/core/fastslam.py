@@ -59,7 +59,7 @@ from .error_model import ErrorModel
 from .errors import (InvalidControlError, InvalidEstimateError, InvalidInputError,
                      InvalidObservationError)
 from .models import (MAX_ABS_COORDINATE_M, covariance_problem, lower_cholesky_2x2,
-                     lower_cholesky_3x3, novel_information, wrap_angle)
+                     lower_cholesky_3x3, novel_information, symmetrised, wrap_angle)
 from .resampling import effective_sample_size, RESAMPLER_FUNCTIONS
 
 INITIAL_LANDMARK_CAPACITY = 16
@@ -909,8 +909,7 @@ class FastSlam:
         except (InvalidEstimateError, ValueError, TypeError):
             return [self._checked_estimate(*estimate)
                     for estimate in zip(landmark_ids, means, covariances)]
-        symmetric = 0.5 * (cov_array + np.swapaxes(cov_array, -1, -2))
-        return list(zip(ids, mean_array, symmetric))
+        return list(zip(ids, mean_array, symmetrised(cov_array)))
 
     def _checked_estimate(self, landmark_id, mean, cov):
         landmark_id = _checked_id(landmark_id)
@@ -918,7 +917,7 @@ class FastSlam:
         cov = np.asarray(cov, dtype=float)
         self.check_external_estimates(np.array([landmark_id]), mean[np.newaxis],
                                       cov[np.newaxis])
-        return landmark_id, mean, 0.5 * (cov + cov.T)
+        return landmark_id, mean, symmetrised(cov)
 
     def _slot_for(self, landmark_id):
         """Slot of a landmark id, adding it to the map (growing the arrays) if new."""

@@ -17,8 +17,9 @@ import math
 
 import numpy as np
 # The shared rules (fastslam_util, numpy only): how an angle wraps, what a valid covariance
-# is, how far a coordinate may go. Re-exported for the core's modules.
-from fastslam_util.rules import MAX_ABS_COORDINATE_M, covariance_problem, wrap_angle  # noqa: F401
+# is and its symmetric part, how far a coordinate may go. Re-exported for the core's modules.
+from fastslam_util.rules import (MAX_ABS_COORDINATE_M, covariance_problem,  # noqa: F401
+                                 symmetrised, wrap_angle)
 
 # A Cholesky pivot at most this fraction of its diagonal entry counts as zero.
 CHOLESKY_RTOL = 1e-10

@@ -67,10 +67,11 @@ import math
 import numbers
 
 import numpy as np
+from fastslam_util.rules import symmetrised
 
 from .channel_filter import ChannelFilter
 from .estimates import FusedLandmark, LandmarkReport, read_only_array
-from .fusion import FUSION_STRATEGIES, fuse_covariance_intersection, fuse_mean, symmetrised
+from .fusion import FUSION_STRATEGIES, fuse_covariance_intersection, fuse_mean
 from .validation import (
     MAX_CONDITION_NUMBER, SYMMETRY_RTOL, InvalidConfigError, InvalidEstimateError,
     validate_estimate, validate_estimates)

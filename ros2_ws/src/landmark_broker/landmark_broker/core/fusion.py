@@ -62,7 +62,7 @@ information update) before its next report.
   is not fully added either.
 """
 import numpy as np
-from fastslam_util.rules import covariance_problem
+from fastslam_util.rules import covariance_problem, symmetrised
 
 from .validation import InvalidEstimateError
 
@@ -74,20 +74,6 @@ FUSION_STRATEGIES = ('mean', 'inverse_covariance', 'covariance_intersection')
 # to about this relative accuracy in det(P).
 CI_GRADIENT_GAP_TOLERANCE = 1e-10
 CI_MAX_ITERATIONS = 500
-
-
-def symmetrised(matrices):
-    """Symmetric part ``(A + A^T) / 2`` of one or several square matrices.
-
-    Parameters
-    ----------
-    matrices : numpy.ndarray, shape (..., 2, 2)
-
-    Returns
-    -------
-    numpy.ndarray, shape (..., 2, 2)
-    """
-    return 0.5 * (matrices + np.swapaxes(matrices, -1, -2))
 
 
 def information_form(means, covariances):
