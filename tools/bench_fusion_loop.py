@@ -80,10 +80,7 @@ import numpy as np
 import yaml
 from fastslam_bag.bag_io import read_messages
 from fastslam_bringup.launcher import executable
-from fastslam_robot.core import FastSlam, FastSlamConfig
 from fastslam_robot.core.fastslam import Observations
-from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path
-from fastslam_sim.core.world import simulate
 from fastslam_util.dds import dds_environment
 
 import protocol_floor  # noqa: E402 (tools/, beside this script)
@@ -98,44 +95,34 @@ CORE_FOLDERS = ('/fastslam_robot/core/', '/landmark_broker/core/', '/fastslam_si
 
 
 def ping_pong(role, count):
-    """One side of the floor's ping-pong (run in its own process by :func:`dds_round_trip`)."""
-    import rclpy
+    """One side of the floor's ping-pong (run in its own process by :func:`dds_round_trip`),
+    its node set up, spun and shut down as the protocol floor's (tools/protocol_floor.py)."""
     from fastslam_msgs.msg import RobotStatus
-    from fastslam_util.node import SPIN_TIMEOUT_S
     from fastslam_util.qos import reliable_keep_last
-    from rclpy.experimental import EventsExecutor
 
-    rclpy.init()
-    node = rclpy.create_node(f'bench_floor_{role}')
-    qos = reliable_keep_last(1000)
-    executor = EventsExecutor()
-    executor.add_node(node)
+    node, executor = protocol_floor.start_node(f'bench_floor_{role}')
+    qos = reliable_keep_last(protocol_floor.DEPTH)
     received = []
     if role == 'pong':
         echo = node.create_publisher(RobotStatus, PONG_TOPIC, qos)
         node.create_subscription(RobotStatus, PING_TOPIC,
                                  lambda msg: (echo.publish(msg), received.append(msg.step)), qos)
-        while len(received) < count:
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-        time.sleep(0.5)  # let the last echo be acknowledged
+        protocol_floor.spin_until(executor, lambda: len(received) >= count)
     else:
         ping = node.create_publisher(RobotStatus, PING_TOPIC, qos)
         node.create_subscription(RobotStatus, PONG_TOPIC, lambda msg: received.append(msg.step),
                                  qos)
-        while ping.get_subscription_count() < 1 or node.count_publishers(PONG_TOPIC) < 1:
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        protocol_floor.spin_until(executor, lambda: ping.get_subscription_count() >= 1
+                                  and node.count_publishers(PONG_TOPIC) >= 1)
         times = []
         for step in range(count):
             msg = RobotStatus(robot_id='bench', step=step)
             started = time.perf_counter()
             ping.publish(msg)
-            while not received or received[-1] != step:
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            protocol_floor.spin_until(executor, lambda: received and received[-1] == step)
             times.append(time.perf_counter() - started)
         print(1e3 * np.median(times[WARM_UP_ROUND_TRIPS:]), flush=True)
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.shutdown()
+    protocol_floor.finish(node, executor)  # the last echo acknowledged before the pong exits
 
 
 def dds_round_trip(env, count):
@@ -153,13 +140,9 @@ def dds_round_trip(env, count):
 
 def filter_ms_per_step(scenario_name, particles):
     """Median ``FastSlam.step`` [ms] of the scenario's first robot, default configuration."""
-    scenario = load_scenario(shipped_scenario_path(scenario_name))
-    run = simulate(scenario, seed=scenario.seed)
+    scenario, run = protocol_floor.simulated(scenario_name)
     name = run.robot_names[0]
-    config = FastSlamConfig(num_particles=particles,
-                            motion_noise=tuple(map(tuple, scenario.motion_noise)),
-                            observation_noise=tuple(map(tuple, scenario.observation_noise)))
-    slam = FastSlam(config, np.random.default_rng(1), run.true_poses[name][0])
+    slam = protocol_floor.scenario_filter(scenario, run, name, particles)
     times = []
     for control, (ids, xy) in zip(run.controls[name], run.observations[name]):
         started = time.perf_counter()

@@ -58,17 +58,20 @@ def status_topic(name):
     return f'{PREFIX}/{name}/status'
 
 
-def _node(name):
+def start_node(name):
+    """A node ``name`` and the nodes' executor (EventsExecutor) spinning it (this module's
+    processes and the bench's ping-pong)."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     rclpy.init()
-    node = rclpy.create_node(f'protocol_floor_{name}')
+    node = rclpy.create_node(name)
     executor = EventsExecutor()
     executor.add_node(node)
     return node, executor
 
 
-def _spin_until(executor, condition):
+def spin_until(executor, condition):
+    """Spin until ``condition()``; exit on a stop signal that a blocked process holds."""
     from fastslam_util.node import SPIN_TIMEOUT_S
     while not condition():
         executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
@@ -77,7 +80,9 @@ def _spin_until(executor, condition):
             sys.exit(128 + min(stopped))  # stopped before the last step
 
 
-def _finish(node, executor, until_stopped=False):
+def finish(node, executor, until_stopped=False):
+    """Wait for every reader's acknowledgement (and, ``until_stopped``, for a stop signal),
+    then shut down."""
     import rclpy
     from fastslam_util.node import wait_for_acknowledgements
     wait_for_acknowledgements(node)
@@ -88,27 +93,38 @@ def _finish(node, executor, until_stopped=False):
     rclpy.shutdown()
 
 
-def _simulated(scenario_name):
+def _scenario(scenario_name):
     from fastslam_sim.core.scenario import load_scenario, shipped_scenario_path
+    return load_scenario(shipped_scenario_path(scenario_name))
+
+
+def simulated(scenario_name):
+    """A shipped scenario and its simulated run at the scenario's own seed."""
     from fastslam_sim.core.world import simulate
-    scenario = load_scenario(shipped_scenario_path(scenario_name))
+    scenario = _scenario(scenario_name)
     return scenario, simulate(scenario, seed=scenario.seed)
+
+
+def scenario_filter(scenario, run, name, particles):
+    """Robot ``name``'s filter in its default configuration with the scenario's noise,
+    started at its true pose (filter seed 1)."""
+    import numpy as np
+    from fastslam_robot.core import FastSlam, FastSlamConfig
+    config = FastSlamConfig(num_particles=particles,
+                            motion_noise=tuple(map(tuple, scenario.motion_noise)),
+                            observation_noise=tuple(map(tuple, scenario.observation_noise)))
+    return FastSlam(config, np.random.default_rng(1), run.true_poses[name][0])
 
 
 def robot(name, scenario_name, particles, steps, readers):
     """A robot that runs its filter and exchanges the loop's messages, nothing else."""
-    import numpy as np
     from fastslam_msgs.msg import (LandmarkEstimate, LandmarkEstimateArray,
                                    LandmarkObservationArray, RobotStatus)
-    from fastslam_robot.core import FastSlam, FastSlamConfig
     from fastslam_robot.core.fastslam import Observations
     from fastslam_util.qos import reliable_keep_last
-    scenario, run = _simulated(scenario_name)
-    config = FastSlamConfig(num_particles=particles,
-                            motion_noise=tuple(map(tuple, scenario.motion_noise)),
-                            observation_noise=tuple(map(tuple, scenario.observation_noise)))
-    slam = FastSlam(config, np.random.default_rng(1), run.true_poses[name][0])
-    node, executor = _node(name)
+    scenario, run = simulated(scenario_name)
+    slam = scenario_filter(scenario, run, name, particles)
+    node, executor = start_node(f'protocol_floor_{name}')
     qos = reliable_keep_last(DEPTH)
     estimates_pub = node.create_publisher(LandmarkEstimateArray, ESTIMATES_TOPIC, qos)
     status_pub = node.create_publisher(RobotStatus, status_topic(name), qos)
@@ -131,18 +147,18 @@ def robot(name, scenario_name, particles, steps, readers):
     node.create_subscription(LandmarkEstimateArray, FUSED_TOPIC, on_fused, qos)
     # The input is subscribed once this robot's own readers are matched: a feeder that sees
     # it can start.
-    _spin_until(executor, lambda: estimates_pub.get_subscription_count() >= 1 + readers
+    spin_until(executor, lambda: estimates_pub.get_subscription_count() >= 1 + readers
                 and status_pub.get_subscription_count() >= 1 + readers)
     node.create_subscription(LandmarkObservationArray, input_topic(name), on_input, qos)
-    _spin_until(executor, lambda: len(done) >= steps)
-    _finish(node, executor, until_stopped=True)
+    spin_until(executor, lambda: len(done) >= steps)
+    finish(node, executor, until_stopped=True)
 
 
 def broker(robots, steps, readers):
     """Sends each step's estimates of every robot back, unfused, once all are in."""
     from fastslam_msgs.msg import LandmarkEstimateArray
     from fastslam_util.qos import reliable_keep_last
-    node, executor = _node('broker')
+    node, executor = start_node('protocol_floor_broker')
     qos = reliable_keep_last(DEPTH)
     fused_pub = node.create_publisher(LandmarkEstimateArray, FUSED_TOPIC, qos)
     pending, sent = {}, []
@@ -157,10 +173,10 @@ def broker(robots, steps, readers):
                            for estimate in report.landmarks]))
             sent.append(msg.step)
 
-    _spin_until(executor, lambda: fused_pub.get_subscription_count() >= robots + readers)
+    spin_until(executor, lambda: fused_pub.get_subscription_count() >= robots + readers)
     node.create_subscription(LandmarkEstimateArray, ESTIMATES_TOPIC, on_estimates, qos)
-    _spin_until(executor, lambda: len(sent) >= steps)
-    _finish(node, executor, until_stopped=True)
+    spin_until(executor, lambda: len(sent) >= steps)
+    finish(node, executor, until_stopped=True)
 
 
 def feeder(scenario_name, steps, readers):
@@ -169,9 +185,9 @@ def feeder(scenario_name, steps, readers):
     from fastslam_msgs.msg import LandmarkObservation, LandmarkObservationArray, RobotStatus
     from fastslam_util.qos import LATCHED_QOS, reliable_keep_last
     from std_msgs.msg import Bool
-    scenario, run = _simulated(scenario_name)
+    scenario, run = simulated(scenario_name)
     names = run.robot_names
-    node, executor = _node('feeder')
+    node, executor = start_node('protocol_floor_feeder')
     qos = reliable_keep_last(DEPTH)
     inputs = {name: node.create_publisher(LandmarkObservationArray, input_topic(name), qos)
               for name in names}
@@ -192,26 +208,26 @@ def feeder(scenario_name, steps, readers):
         observations=[LandmarkObservation(landmark_id=int(i), x=float(x), y=float(y))
                       for i, (x, y) in zip(ids, xy)])
         for step, (ids, xy) in enumerate(run.observations[name][:steps])] for name in names}
-    _spin_until(executor, lambda: (ready or not readers) and all(
+    spin_until(executor, lambda: (ready or not readers) and all(
         publisher.get_subscription_count() >= 1 + readers for publisher in inputs.values()))
     started, cpu_started = time.monotonic(), time.process_time()
     for step in range(steps):
         for name in names:
             inputs[name].publish(messages[name][step])
-        _spin_until(executor, lambda: min(reported.values()) >= step)
+        spin_until(executor, lambda: min(reported.values()) >= step)
     ended, cpu_ended = time.monotonic(), time.process_time()
     print(json.dumps({'start_monotonic_s': started, 'end_monotonic_s': ended,
                       'cpu_s': cpu_ended - cpu_started, 'steps': steps}), flush=True)
-    _finish(node, executor)
+    finish(node, executor)
 
 
 def measure(scenario_name, particles=100, recorder=True, steps=None, env=None):
     """One run of the protocol's loop; its rate, messages and CPU per step (module docstring)."""
     from fastslam_bag.bag_io import topic_counts
     from fastslam_bringup.launcher import Launcher, executable
-    _, run = _simulated(scenario_name)
-    names = run.robot_names
-    steps = min(steps or len(run.controls[names[0]]), len(run.controls[names[0]]))
+    scenario = _scenario(scenario_name)  # the processes simulate it, each for itself
+    names = scenario.robot_names
+    steps = min(steps or scenario.steps, scenario.steps)
     readers = 1 if recorder else 0
     me = [sys.executable, os.path.abspath(__file__), '--role']
     with tempfile.TemporaryDirectory() as work:
