@@ -1,4 +1,6 @@
-"""Running whole scenarios from tests (real processes over DDS) and reading their bags."""
+"""Running nodes and whole scenarios from tests (real processes over DDS) and reading their
+bags."""
+import json
 import subprocess
 from pathlib import Path
 
@@ -30,6 +32,16 @@ def run_scenario(ros_env, out, *arguments, timeout_s=600):
                             timeout=timeout_s)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     return Path(out)
+
+
+def start_node(nodes, name, package, executable_name, parameters, namespace=None):
+    """Start an installed node with ``-p`` parameters (lists as JSON) through ``nodes``."""
+    argv = [executable(package, executable_name), '--ros-args']
+    if namespace:
+        argv += ['-r', f'__ns:=/{namespace}']
+    for key, value in parameters.items():
+        argv += ['-p', f'{key}:={json.dumps(value) if isinstance(value, list) else value}']
+    return nodes.start(name, argv)
 
 
 def messages(run_dir, topic):

@@ -13,7 +13,7 @@ import pytest
 import yaml
 from fastslam_bringup.launcher import executable
 from fastslam_sim.core.scenario import shipped_scenario_path
-from run_helpers import messages, run_scenario
+from run_helpers import messages, run_scenario, start_node
 
 PROBE = Path(__file__).resolve().parent / 'latest_probe.py'
 ROBOTS = ('robot1', 'robot2')
@@ -121,15 +121,6 @@ def test_every_robot_and_the_broker_report_their_health_on_diagnostics(runs):
                    for s in found[f'{robot}/fastslam: FastSLAM'])
 
 
-def start(nodes, name, package, executable_name, parameters, namespace=None):
-    argv = [executable(package, executable_name), '--ros-args']
-    if namespace:
-        argv += ['-r', f'__ns:=/{namespace}']
-    for key, value in parameters.items():
-        argv += ['-p', f'{key}:={json.dumps(value) if isinstance(value, list) else value}']
-    return nodes.start(name, argv)
-
-
 def probe(nodes, name, seconds, *topics, until_file=None):
     until = ['--until-file', str(until_file)] if until_file else []
     return nodes.start(name, [sys.executable, str(PROBE), '--seconds', str(seconds), *until,
@@ -144,14 +135,14 @@ def probe_result(nodes, process):
 
 def start_fleet(nodes, scenario, robots=ROBOTS, broker=True, robot_parameters=None):
     if broker:
-        start(nodes, 'broker', 'landmark_broker', 'landmark_broker', {
+        start_node(nodes, 'broker', 'landmark_broker', 'landmark_broker', {
             'use_sim_time': 'true', 'synchronous': 'true', 'allowed_robots': list(robots)})
     for index, robot in enumerate(robots):
-        start(nodes, robot, 'fastslam_robot', 'fastslam_node', {
+        start_node(nodes, robot, 'fastslam_robot', 'fastslam_node', {
             'use_sim_time': 'true', 'seed': index, 'wait_for_fusion': 'true',
             'max_prediction_interval_s': 0.0, **(robot_parameters or {}).get(robot, {})},
             namespace=robot)
-    return start(nodes, 'simulator', 'fastslam_sim', 'world_simulator', {
+    return start_node(nodes, 'simulator', 'fastslam_sim', 'world_simulator', {
         'scenario': str(scenario), 'mode': 'synchronous'})
 
 

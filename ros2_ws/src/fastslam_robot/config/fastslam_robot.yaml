@@ -48,7 +48,8 @@
     max_step_rotation_rad: 3.141592653589793  # largest |dth| of one control
     # The two bounds above also apply between consecutive odometry samples (a jump is rejected).
     max_stamp_lead_s: 5.0                # odometry and observations stamped further ahead of the
-                                         # node clock are rejected (once a simulated clock runs)
+                                         # node clock are rejected (before a simulated clock
+                                         # runs: ahead of the newest odometry)
 
     # --- start ---
     initial_pose_from_odometry: true     # start the particles at the first odometry pose

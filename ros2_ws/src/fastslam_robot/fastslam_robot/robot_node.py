@@ -115,7 +115,7 @@ def _parameter_table(defaults: FastSlamConfig):
          descriptor('Largest |dth| [rad] of one control', float_range=(0.0, 7.0))),
         ('max_stamp_lead_s', 5.0, descriptor(
             'Odometry and observations stamped more than this [s] ahead of the node clock are '
-            'rejected (not checked while a simulated clock has not started)',
+            'rejected (before a simulated clock has started: ahead of the newest odometry)',
             float_range=(0.0, 1e9))),
         ('seed', 0, descriptor('Seed of the particle filter\'s random generator',
                                integer_range=(0, 2**31 - 1))),
@@ -250,9 +250,15 @@ class FastSlamNode(Node):
                                       f'({self.rejections.total()} rejected so far)')
 
     def ahead_of_clock(self, stamp):
-        """True for a stamp [s] beyond max_stamp_lead_s of the node clock (once it runs)."""
+        """True for a stamp [s] beyond max_stamp_lead_s of the node clock.
+
+        A simulated clock reads 0 until its first /clock message (a subscription not matched
+        yet): meanwhile the newest accepted odometry tells the time, so that an input stamped
+        far ahead is not taken as the present (nothing is checked before the first sample).
+        """
         now_ns = self.get_clock().now().nanoseconds
-        return now_ns > 0 and stamp > now_ns * 1e-9 + self.max_stamp_lead_s
+        now = now_ns * 1e-9 if now_ns > 0 else self.odometry.latest_stamp
+        return now is not None and stamp > now + self.max_stamp_lead_s
 
     def on_odometry(self, data):
         """An odometry sample, as serialised bytes (conversions.odometry_sample)."""

@@ -134,15 +134,20 @@ class LandmarkBrokerNode(Node):
                                  INPUT_QOS)
 
     def now_s(self, report_stamp_s=None):
-        """The current time [s]. Simulated time before its first /clock message (a broker
-        restarted mid-run) reads 0, which would make every report look far in the future and
-        every robot stale: until then the report at hand, or the newest one, tells the time."""
+        """The current time [s]: simulated time once its first /clock message has come.
+
+        Before that (a broker whose clock subscription is not matched yet, or one restarted
+        mid-run) it reads 0, which would make every report look far in the future and every
+        robot stale. Then the newest accepted report tells the time, and only before any
+        report the one at hand: a report's own stamp judged against itself is never in the
+        future, and one stamped far ahead would mark every robot stale and be accepted.
+        """
         now = self.get_clock().now().nanoseconds * 1e-9
         if now > 0.0:
             return now
-        if report_stamp_s is not None:
-            return report_stamp_s
-        return conversions.stamp_to_seconds(self.newest_stamp) if self.newest_stamp else 0.0
+        if self.newest_stamp is not None:
+            return conversions.stamp_to_seconds(self.newest_stamp)
+        return report_stamp_s if report_stamp_s is not None else 0.0
 
     def on_estimates(self, msg):
         stamp = conversions.stamp_to_seconds(msg.header.stamp)
