@@ -229,10 +229,12 @@ def test_robots_go_on_alone_while_the_broker_is_down_and_fusion_resumes_after_it
         statuses = robot_statuses(run, robot)
         assert every_step_in_order(statuses), robot
         assert statuses[-1].broker_wait_timeouts >= 1
-        # Alone from its first wait timeout after the old broker's last recorded map (the
-        # killed broker's last maps can reach a robot but not a lagging recorder) until the
-        # new one was started: no step waited for an answer, no fused estimate came.
-        timeouts_before = statuses[last_old].broker_wait_timeouts
+        # Alone from its first wait timeout from the old broker's last recorded map on until
+        # the new one was started: no step waited for an answer, no fused estimate came. The
+        # killed broker's last maps can reach a robot but not a lagging recorder, or the
+        # recorder and not every robot (one waited out step 150, the map of 150 recorded, in
+        # a fresh-clone CI run): it was killed while sending them.
+        timeouts_before = statuses[last_old - 1].broker_wait_timeouts
         went_alone = next(step for step in range(last_old, STEPS)
                           if statuses[step].broker_wait_timeouts > timeouts_before)
         alone = statuses[went_alone + 1:faults['start']]
