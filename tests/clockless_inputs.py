@@ -15,10 +15,10 @@ import sys
 import time
 
 import rclpy
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from fastslam_msgs.msg import (LandmarkEstimate, LandmarkEstimateArray,
                                LandmarkObservationArray)
+from fastslam_util.conversions import seconds_to_stamp
 from fastslam_util.qos import LATEST_QOS, reliable_keep_last
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Header
@@ -28,11 +28,6 @@ T0 = 1000.0  # [s] stamp of the first step
 DT = 0.1
 TIMEOUT_S = 30.0
 PER_PERIOD = ' (last period)'
-
-
-def stamp(seconds):
-    sec = int(seconds // 1)
-    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)))
 
 
 class NodeUnderTest:
@@ -76,15 +71,15 @@ class NodeUnderTest:
 
 
 def odometry(t, x):
-    msg = Odometry(header=Header(stamp=stamp(t), frame_id='robot1/odom'),
+    msg = Odometry(header=Header(stamp=seconds_to_stamp(t), frame_id='robot1/odom'),
                    child_frame_id='robot1/base_link')
     msg.pose.pose.position.x, msg.pose.pose.orientation.w = x, 1.0
     return msg
 
 
 def observations(t, step):
-    return LandmarkObservationArray(header=Header(stamp=stamp(t), frame_id='robot1/base_link'),
-                                    robot_id='robot1', step=step)
+    header = Header(stamp=seconds_to_stamp(t), frame_id='robot1/base_link')
+    return LandmarkObservationArray(header=header, robot_id='robot1', step=step)
 
 
 def robot(node):
@@ -108,7 +103,7 @@ def robot(node):
 
 def estimates(source, t, step):
     return LandmarkEstimateArray(
-        header=Header(stamp=stamp(t), frame_id='map'), source=source, step=step,
+        header=Header(stamp=seconds_to_stamp(t), frame_id='map'), source=source, step=step,
         landmarks=[LandmarkEstimate(landmark_id=3, x=1.0, y=2.0,
                                     covariance=[0.01, 0.0, 0.0, 0.01],
                                     observation_count=step + 1, contributing_robots=[source])])

@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from fastslam_bringup.launcher import executable
 from fastslam_sim.core.scenario import shipped_scenario_path
 from run_helpers import messages, run_scenario, start_node
 
