@@ -4,7 +4,8 @@ from message_samples import fastslam_message_types, sample
 from rclpy.serialization import deserialize_message, serialize_message
 
 EXPECTED_TYPES = {'LandmarkObservation', 'LandmarkObservationArray', 'LandmarkEstimate',
-                  'LandmarkEstimateArray', 'RobotStatus', 'BrokerStatus'}
+                  'LandmarkEstimateArray', 'RobotStatus', 'BrokerStatus', 'FrameAlignment',
+                  'FrameAlignmentArray'}
 
 
 def test_every_documented_message_is_installed():

@@ -12,6 +12,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/LandmarkEstimateArray.msg"
   "msg/RobotStatus.msg"
   "msg/BrokerStatus.msg"
+  "msg/FrameAlignment.msg"
+  "msg/FrameAlignmentArray.msg"
   DEPENDENCIES std_msgs
 )
 
