@@ -164,11 +164,22 @@ def test_a_restarted_robot_loses_its_alignment():
 
 @pytest.mark.parametrize('overrides', [
     dict(strategy='mean'), dict(strategy='inverse_covariance'), dict(allowed_robots=()),
-    dict(unknown_start_robots=('',)), dict(fleet_robot=3)])
+    dict(unknown_start_robots=('',)), dict(fleet_robot=3), dict(fleet_robot='robot2')])
 def test_invalid_alignment_configuration_is_refused(overrides):
     config = dict(allowed_robots=('robot1', 'robot2'), unknown_start_robots=('robot2',))
     with pytest.raises(InvalidConfigError):
         BrokerConfig(**{**config, **overrides}).validate()
+
+
+@pytest.mark.parametrize('unknown,fleet_robot', [
+    (('robot1',), 'robot2'), (('robot1', 'robot3'), 'robot2'), (('robot3',), 'robot1'),
+    (('robot1', 'robot2', 'robot3'), 'robot1')])
+def test_the_fleet_robot_is_by_default_the_first_allowed_robot_whose_start_is_known(
+        unknown, fleet_robot):
+    """Robots with known starts share one frame: it is the fleet frame."""
+    config = BrokerConfig(allowed_robots=('robot1', 'robot2', 'robot3'),
+                          unknown_start_robots=unknown).validate()
+    assert config.fleet_frame_robot == fleet_robot
 
 
 def test_poses_are_transformed_with_the_transform_uncertainty_added():

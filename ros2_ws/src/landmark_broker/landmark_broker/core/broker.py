@@ -65,7 +65,8 @@ Robots whose start is unknown
 -----------------------------
 A robot in ``unknown_start_robots`` reports in its own frame (origin at its start pose).
 The fleet frame is ``fleet_robot``'s frame; robots with known starts share one frame, which
-is the fleet frame when the fleet robot's start is known too. Every other robot is aligned
+is the fleet frame when the fleet robot's start is known too (by default the fleet robot is
+one of them when one is allowed; ``BrokerConfig.fleet_robot``). Every other robot is aligned
 by an :class:`~.alignment.AlignmentTracker`, refitted from the live robots' latest reports
 whenever a report or the set of live robots changed. Only aligned robots take part in
 fusion, their reports in the fleet frame: the landmarks the transform was fitted on with
@@ -127,7 +128,10 @@ class BrokerConfig:
         needs ``strategy='covariance_intersection'``.
     fleet_robot : str
         Robot whose frame is the fleet frame when ``unknown_start_robots`` is non-empty;
-        empty (default): the first of ``allowed_robots``, which then must not be empty.
+        empty (default): the first of ``allowed_robots`` whose start is known, else the first
+        (``allowed_robots`` then must not be empty). Robots with known starts share one frame,
+        which then is the fleet frame: a fleet robot whose start is unknown is refused while
+        an allowed robot's start is known (that frame would be aligned once per robot).
     alignment : AlignmentConfig
         When a robot's alignment is accepted (:mod:`.alignment`). Default with
         ``correlation='unknown'``: a robot's landmarks share its path's errors and those a
@@ -151,7 +155,8 @@ class BrokerConfig:
         """str: the robot whose frame is the fleet frame ('' without unknown starts)."""
         if not self.unknown_start_robots:
             return ''
-        return self.fleet_robot or (self.allowed_robots[0] if self.allowed_robots else '')
+        known = [robot for robot in self.allowed_robots if robot not in self.unknown_start_robots]
+        return self.fleet_robot or (known + list(self.allowed_robots) + [''])[0]
 
     def validate(self):
         """Check every field.
@@ -204,6 +209,13 @@ class BrokerConfig:
             if not self.fleet_frame_robot:
                 raise InvalidConfigError('fleet_robot', 'empty, and no allowed_robots to take '
                                          'the first of')
+            known = [robot for robot in self.allowed_robots
+                     if robot not in self.unknown_start_robots]
+            if known and self.fleet_frame_robot in self.unknown_start_robots:
+                raise InvalidConfigError(
+                    'fleet_robot', f'{self.fleet_frame_robot!r} has an unknown start while '
+                    f'{", ".join(known)} share the known starts\' frame, which must then be the '
+                    'fleet frame: name one of them, or leave it empty')
             self.alignment.validate()
         return self
 
