@@ -1,6 +1,6 @@
 """A node's health on ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``), once a second.
 
-As ``diagnostic_updater`` does it: one ``DiagnosticStatus`` per node, named
+As ``diagnostic_updater`` does it: one ``DiagnosticStatus`` per node and task, named
 ``<node>: <task>``, with its level (OK, WARN, ERROR), a message that gives the reasons of
 the level, and key-values of the figures behind them, so that ``rqt_robot_monitor``,
 Foxglove's diagnostics panel and ``ros2 topic echo /diagnostics`` show it. The period runs
@@ -94,13 +94,18 @@ class DiagnosticsPublisher:
     hardware_id : str
     report : callable
         ``report() -> (Health, ok_message)``.
+    more : callable, optional
+        ``more() -> [(task, hardware_id, Health, ok_message)]``: statuses of further tasks
+        (e.g. one per robot the node follows), in the same array.
     """
 
-    def __init__(self, node, task, hardware_id, report, period_s=PERIOD_S):
+    def __init__(self, node, task, hardware_id, report, period_s=PERIOD_S, more=None):
         self.node = node
-        self.name = f'{node.get_fully_qualified_name().lstrip("/")}: {task}'
+        self.node_name = node.get_fully_qualified_name().lstrip('/')
+        self.name = f'{self.node_name}: {task}'
         self.hardware_id = hardware_id
         self.report = report
+        self.more = more
         self.publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                                DIAGNOSTICS_QOS)
         self.timer = node.create_timer(period_s, self.publish,
@@ -108,7 +113,19 @@ class DiagnosticsPublisher:
 
     def publish(self):
         health, ok_message = self.report()
-        header = Header(stamp=self.node.get_clock().now().to_msg())
-        self.publisher.publish(DiagnosticArray(
-            header=header, status=[health.status(self.name, self.hardware_id, ok_message)]))
+        self._publish([health.status(self.name, self.hardware_id, ok_message)]
+                      + self._more_statuses())
         return health
+
+    def publish_more(self):
+        """Publish the further tasks' statuses now, alone (a change worth telling at once,
+        as diagnostic_updater's ``force_update``)."""
+        self._publish(self._more_statuses())
+
+    def _more_statuses(self):
+        return [health.status(f'{self.node_name}: {task}', hardware_id, ok_message)
+                for task, hardware_id, health, ok_message in (self.more() if self.more else ())]
+
+    def _publish(self, statuses):
+        header = Header(stamp=self.node.get_clock().now().to_msg())
+        self.publisher.publish(DiagnosticArray(header=header, status=statuses))

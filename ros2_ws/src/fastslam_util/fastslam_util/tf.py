@@ -1,6 +1,8 @@
 """Transforms on ``/tf`` (``tf2_msgs/msg/TFMessage``), REP 105: ``map -> <robot>/odom`` from
 each robot's filter, ``<robot>/odom -> <robot>/base_link`` from whoever plays the robot's
-driver (the simulator, the bag player).
+driver (the simulator, the bag player). A robot whose start is unknown has a map frame of its
+own, :func:`own_map_frame`, and the broker places it in the fleet frame
+(``fleet -> <robot>/map``).
 
 Planar poses ``(x [m], y [m], th [rad])`` throughout; :func:`odometry_correction` is plain
 arithmetic, the builders return rclpy messages, and :func:`tf_message_cdr` the serialised
@@ -17,6 +19,11 @@ from .cdr import append_string
 from .qos import reliable_keep_last
 
 TF_TOPIC = '/tf'
+
+
+def own_map_frame(robot_id):
+    """``<robot>/map``: the map frame of a robot whose start is unknown (origin at its start)."""
+    return f'{robot_id}/map'
 
 
 def tf_qos(depth):
