@@ -61,6 +61,11 @@
     # --- start ---
     initial_pose_from_odometry: true     # start the particles at the first odometry pose
     initial_pose: [0.0, 0.0, 0.0]        # [x m, y m, th rad] in map_frame, when the line above is false
+    # The start is unknown (docs/fusion.md, "Alignment"): start at (0, 0, 0) in a frame of the
+    # robot's own, <robot_id>/map (the two lines above are not used), and take the broker's fused
+    # map in that frame from fused_landmarks (/<robot>/fused_landmarks) once the broker has
+    # aligned the frame; until then the robot runs as alone.
+    start_unknown: false
 
     # --- fusion with the landmark broker ---
     fusion_enabled: true                 # send landmark estimates to the broker and apply fused ones
@@ -80,7 +85,8 @@
     fusion_wait_timeout_s: 2.0           # wall time to wait for the broker before going on alone
 
     # --- frames and timing ---
-    map_frame: "map"                     # world frame of poses and landmarks
+    map_frame: ""                        # frame of poses and landmarks; empty: map, or
+                                         # <robot_id>/map with start_unknown
     odom_frame: ""                       # frame of the odometry poses; empty: <robot_id>/odom
     base_frame: ""                       # frame of observations and odometry's child; empty: <robot_id>/base_link
     publish_tf: true                     # map -> odom_frame on /tf at every pose (REP 105)

@@ -5,12 +5,14 @@
 Topics (relative ones in the robot's namespace; any can be remapped with -r; QoS in
 docs/nodes.md):
   in   odom (nav_msgs/Odometry), landmark_observations (fastslam_msgs/LandmarkObservationArray),
-       /fleet/fused_landmarks (fastslam_msgs/LandmarkEstimateArray, from the landmark broker)
+       /fleet/fused_landmarks (fastslam_msgs/LandmarkEstimateArray, from the landmark broker;
+       with start_unknown its copy in this robot's frame, fused_landmarks)
   out  pose (geometry_msgs/PoseWithCovarianceStamped), path (nav_msgs/Path),
        particles (geometry_msgs/PoseArray), landmarks (fastslam_msgs/LandmarkEstimateArray),
        landmark_markers (visualization_msgs/MarkerArray), status (fastslam_msgs/RobotStatus),
        /fleet/landmark_estimates (fastslam_msgs/LandmarkEstimateArray, to the landmark broker),
-       /tf (tf2_msgs/TFMessage: map -> <robot>/odom), /diagnostics
+       /tf (tf2_msgs/TFMessage: map -> <robot>/odom, with start_unknown
+       <robot>/map -> <robot>/odom), /diagnostics
        (diagnostic_msgs/DiagnosticArray, once a second)
 """
 import collections
@@ -27,7 +29,8 @@ from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
 from fastslam_util.observation_rules import observation_set_rejection
 from fastslam_util.parameters import declare_parameters, descriptor
 from fastslam_util.qos import LATEST_QOS, publish_latest, reliable_keep_last
-from fastslam_util.tf import TF_TOPIC, odometry_correction, tf_message, tf_qos, transform_message
+from fastslam_util.tf import (TF_TOPIC, odometry_correction, own_map_frame, tf_message, tf_qos,
+                              transform_message)
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
@@ -55,6 +58,9 @@ INPUT_QOS = reliable_keep_last(10000)
 FUSED_INPUT_QOS = reliable_keep_last(10000, DurabilityPolicy.TRANSIENT_LOCAL)
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
 FUSED_TOPIC = '/fleet/fused_landmarks'
+# A robot whose start is unknown gets the fused map in its own frame, on a topic of its own.
+OWN_FUSED_TOPIC = 'fused_landmarks'
+DEFAULT_MAP_FRAME = 'map'
 # Health (/diagnostics): WARN from this many observation sets waiting for odometry, ERROR
 # from ERROR_STEPS_BEHIND.
 WARN_STEPS_BEHIND = 10
@@ -132,6 +138,10 @@ def _parameter_table(defaults: FastSlamConfig):
         ('initial_pose', [0.0, 0.0, 0.0], descriptor(
             'Known start pose [x m, y m, th rad] in the map frame, used when '
             'initial_pose_from_odometry is false')),
+        ('start_unknown', False, descriptor(
+            'The start pose is unknown: start at (0, 0, 0) in a frame of its own, '
+            '<robot_id>/map (initial_pose_from_odometry and initial_pose are not used), and '
+            'take the broker\'s fused map in that frame from fused_landmarks')),
         ('fusion_enabled', True,
          descriptor('Send landmark estimates to the broker and apply fused ones')),
         ('fusion_mode', defaults.external_estimate_mode,
@@ -142,7 +152,8 @@ def _parameter_table(defaults: FastSlamConfig):
             'Synchronous runs: finish a step only after the broker answered it')),
         ('fusion_wait_timeout_s', 2.0, descriptor(
             'Wall time to wait for the broker before going on alone', float_range=(0.0, 3600.0))),
-        ('map_frame', 'map', descriptor('World frame of poses and landmarks')),
+        ('map_frame', '', descriptor(
+            'Frame of poses and landmarks; empty: map, or <robot_id>/map with start_unknown')),
         ('odom_frame', '', descriptor(
             'Frame odometry poses must be in; empty: <robot_id>/odom')),
         ('base_frame', '', descriptor(
@@ -206,7 +217,9 @@ class FastSlamNode(ManagedNode):
         self.fusion_enabled = value('fusion_enabled')
         self.wait_for_fusion = value('wait_for_fusion') and self.fusion_enabled
         self.fusion_wait_timeout_s = value('fusion_wait_timeout_s')
-        self.map_frame = value('map_frame')
+        self.start_unknown = value('start_unknown')
+        self.map_frame = value('map_frame') or (own_map_frame(self.robot_id) if self.start_unknown
+                                                else DEFAULT_MAP_FRAME)
         self.odom_frame = value('odom_frame') or f'{self.robot_id}/odom'
         self.base_frame = value('base_frame') or f'{self.robot_id}/base_link'
         self.max_stamp_lead_s = value('max_stamp_lead_s')
@@ -216,10 +229,15 @@ class FastSlamNode(ManagedNode):
         self.outputs_matched = self.required_output_subscribers == 0
 
         # The robot's inputs, steps and fused maps, without ROS.
+        if self.start_unknown:
+            initial_pose = (0.0, 0.0, 0.0)  # the origin of its own frame
+        elif value('initial_pose_from_odometry'):
+            initial_pose = None
+        else:
+            initial_pose = tuple(value('initial_pose'))
         self.loop = RobotLoop(
             config, np.random.default_rng(value('seed')), self.robot_id,
-            initial_pose=(None if value('initial_pose_from_odometry')
-                          else tuple(value('initial_pose'))),
+            initial_pose=initial_pose,
             max_prediction_interval_s=value('max_prediction_interval_s'),
             on_reject=self.log_rejection)
         self.last_observation_time = None  # header stamp of the last step, carried exactly
@@ -252,8 +270,9 @@ class FastSlamNode(ManagedNode):
         self.subscriptions_made = []
         if self.fusion_enabled:
             self.estimates_pub = publisher(LandmarkEstimateArray, ESTIMATES_TOPIC, STREAM_QOS)
-            self.fused_sub = subscribe(LandmarkEstimateArray, FUSED_TOPIC, self.on_fused,
-                                       FUSED_INPUT_QOS)
+            self.fused_sub = subscribe(
+                LandmarkEstimateArray, OWN_FUSED_TOPIC if self.start_unknown else FUSED_TOPIC,
+                self.on_fused, FUSED_INPUT_QOS)
             self.subscriptions_made.append(self.fused_sub)
         self.subscriptions_made += [
             subscribe(Odometry, 'odom', self.on_odometry, INPUT_QOS, raw=True),
@@ -265,7 +284,8 @@ class FastSlamNode(ManagedNode):
         self.get_logger().info(
             f'{self.robot_id}: {config.num_particles} particles, resampling={config.resampling}, '
             f'fusion={"on (" + config.external_estimate_mode + ")" if self.fusion_enabled else "off"}'
-            f'{", synchronous" if self.wait_for_fusion else ""}')
+            f'{", synchronous" if self.wait_for_fusion else ""}'
+            f'{", start unknown (frame " + self.map_frame + ")" if self.start_unknown else ""}')
         return SUCCESS
 
     def on_activate(self, state):
@@ -592,6 +612,8 @@ class FastSlamNode(ManagedNode):
         result = self.last_result
         for key, value in (
                 ('step', self.loop.last_step if self.loop.last_step is not None else ''),
+                ('start', 'unknown' if self.start_unknown else 'known'),
+                ('map frame', self.map_frame),
                 ('steps processed', self.steps_processed), ('steps behind', behind),
                 ('particles', self.config.num_particles),
                 ('effective sample size', float(result.effective_sample_size) if result else ''),
