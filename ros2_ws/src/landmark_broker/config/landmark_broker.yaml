@@ -21,6 +21,17 @@
     # chi-square quantile (2 dof), and quarantine a robot that disagrees with the robots it meets
     # until it agrees again (status: quarantined_robots, estimates_held_back). 0: test nothing.
     consistency_gate_probability: 0.0
-    map_frame: "map"
-    required_output_subscribers: 0      # listen to the robots only once the fused map and status have
-                                        # this many matched subscribers (1: a recorder); 0: at once
+    map_frame: "map"                    # frame of the estimates of robots whose start is known
+    # Robots whose start is unknown (docs/fusion.md, "Alignment"): each reports in its own frame
+    # <robot>/map and is aligned into the fleet frame from the landmarks it shares with the fleet
+    # map; it gets the fused map in its frame on /<robot>/fused_landmarks, empty until aligned
+    # (it runs as alone). The broker then publishes ~/alignment (FrameAlignmentArray), the
+    # aligned frames on /tf and each alignment in /diagnostics. Needs covariance_intersection.
+    unknown_start_robots: []
+    fleet_robot: ""                     # whose frame is the fleet frame; "": the first of
+                                        # allowed_robots whose start is known, else the first
+    fleet_frame: "fleet"                # the fleet frame's name when the fleet robot's start is
+                                        # unknown (known: map_frame); parent of <robot>/map on /tf
+    required_output_subscribers: 0      # listen to the robots only once every output (fused maps,
+                                        # status, alignment, diagnostics) has this many matched
+                                        # subscribers (1: a recorder); 0: at once

@@ -9,27 +9,40 @@ Topics (any can be remapped with -r; QoS in docs/nodes.md):
        the latest only: the whole current fused map, so a robot or viewer that joins late or
        restarts gets it at once), ~/status (fastslam_msgs/BrokerStatus), /diagnostics
        (diagnostic_msgs/DiagnosticArray, once a second)
+  with unknown_start_robots, also: /<robot>/fused_landmarks for each of them (the fused map
+       in its own frame <robot>/map; empty until it is aligned; as /fleet/fused_landmarks),
+       ~/alignment (fastslam_msgs/FrameAlignmentArray, transient local, the latest: every
+       robot's alignment), /tf (tf2_msgs/TFMessage: <fleet frame> -> <robot>/map for every
+       aligned robot), and each robot's alignment in /diagnostics
+
+The fleet frame is the fleet robot's: map_frame (the frame of the known starts) when its
+start is known, else fleet_frame, in which /fleet/fused_landmarks is then sent.
 """
 import collections
 import sys
 import time
 
-from fastslam_msgs.msg import BrokerStatus, LandmarkEstimateArray
+import numpy as np
+
+from fastslam_msgs.msg import BrokerStatus, FrameAlignmentArray, LandmarkEstimateArray
 from fastslam_util.diagnostics import DiagnosticsPublisher, Health, counts_text
 from fastslam_util.errors import ConfigError
 from fastslam_util.lifecycle import FAILURE, SUCCESS, ManagedNode
 from fastslam_util.node import LOG_THROTTLE_S, Throttle, run_node
 from fastslam_util.parameters import StringList, declare_parameters, descriptor
 from fastslam_util.qos import LATEST_QOS, publish_latest, reliable_keep_last
+from fastslam_util.tf import TF_TOPIC, own_map_frame, tf_message, tf_qos, transform_message
 from rclpy.clock import Clock, ClockType
 from rclpy.subscription import Subscription
 from std_msgs.msg import Header
+from tf2_msgs.msg import TFMessage
 
 from . import conversions
 from .core import FUSION_STRATEGIES, BrokerConfig, LandmarkBroker
 
 # History depths (why they matter: fastslam_util.qos): a few seconds of steps.
 STREAM_QOS = reliable_keep_last(1000)
+TF_QOS = tf_qos(1000)
 # The robots' reports as read: deep, so that a flood of bad reports cannot push valid ones
 # out of the reader's history while the node is behind.
 INPUT_QOS = reliable_keep_last(10000)
@@ -38,6 +51,8 @@ INPUT_QOS = reliable_keep_last(10000)
 # first; with a recorder, each is held until acknowledged: fastslam_util.qos.publish_latest).
 ESTIMATES_TOPIC = '/fleet/landmark_estimates'
 FUSED_TOPIC = '/fleet/fused_landmarks'
+# A robot whose start is unknown gets the fused map in its own frame, on a topic of its own.
+OWN_FUSED_TOPIC = '/{robot}/fused_landmarks'
 # Health (/diagnostics): WARN from this many steps reported but not fused, ERROR from
 # ERROR_STEPS_BEHIND.
 WARN_STEPS_BEHIND = 10
@@ -65,10 +80,23 @@ PARAMETERS = [
         'others\' beyond this chi-square quantile, and quarantine a robot that disagrees with '
         'the robots it meets until it agrees again; 0 tests nothing',
         float_range=(0.0, 0.999999))),
-    ('map_frame', 'map', descriptor('World frame of the estimates')),
+    ('map_frame', 'map', descriptor('World frame of the estimates (of robots whose start is '
+                                    'known)')),
+    ('unknown_start_robots', StringList(), descriptor(
+        'Robots whose start is unknown: each reports in its own frame <robot>/map, is aligned '
+        'into the fleet frame from the landmarks it shares with the fleet map, and gets the '
+        'fused map in its frame on /<robot>/fused_landmarks, empty until aligned (it runs as '
+        'alone); empty: every robot in map_frame')),
+    ('fleet_robot', DEFAULTS.fleet_robot, descriptor(
+        'With unknown_start_robots: the robot whose frame is the fleet frame; empty: the first '
+        'of allowed_robots whose start is known, else the first')),
+    ('fleet_frame', 'fleet', descriptor(
+        'Name of the fleet frame when the fleet robot\'s start is unknown (when it is known, '
+        'the fleet frame is map_frame): parent of every aligned robot\'s <robot>/map on /tf')),
     ('required_output_subscribers', 0, descriptor(
-        'Subscribe to the robots only once the fused map and status topics have this many '
-        'matched subscribers (1: a recorder that must see every fusion); 0: at once',
+        'Subscribe to the robots only once every output (fused maps, status, alignment, '
+        'diagnostics) has this many matched subscribers (1: a recorder that must see every '
+        'fusion); 0: at once',
         integer_range=(0, 100))),
 ]
 
@@ -87,25 +115,32 @@ class LandmarkBrokerNode(ManagedNode):
         self.broker = None  # built at configure
         self.entities = []  # subscriptions and timers made at configure
         self.ignored_inactive = 0  # reports that came while the node was not active
-        self.diagnostics = DiagnosticsPublisher(self, 'fusion', self.get_name(), self.health)
+        self.diagnostics = DiagnosticsPublisher(self, 'fusion', self.get_name(), self.health,
+                                                more=self.alignment_health)
 
     def on_configure(self, state):
         def value(name):
             return self.get_parameter(name).value
 
-        allowed = tuple(r.strip() for r in value('allowed_robots') if r.strip())
+        def names(parameter):
+            return tuple(r.strip() for r in value(parameter) if r.strip())
+
+        allowed, unknown = names('allowed_robots'), names('unknown_start_robots')
         try:
-            self.broker = LandmarkBroker(BrokerConfig(
+            config = BrokerConfig(
                 strategy=value('strategy'), staleness_timeout_s=value('staleness_timeout_s'),
                 allowed_robots=allowed,
-                consistency_gate_probability=value('consistency_gate_probability')).validate())
+                consistency_gate_probability=value('consistency_gate_probability'),
+                unknown_start_robots=unknown, fleet_robot=value('fleet_robot')).validate()
+            self.broker = LandmarkBroker(config)
+            self.set_frames(config, value('map_frame'), value('fleet_frame'))
         except ConfigError as error:
             self.get_logger().error(f'configure: {error}')
+            self.broker = None
             return FAILURE
         self.strategy = value('strategy')
         self.synchronous = value('synchronous')
         self.sync_wait_timeout_s = value('sync_wait_timeout_s')
-        self.map_frame = value('map_frame')
         self.newest_step = None       # newest step any robot reported
         self.newest_stamp = None      # its header stamp (the fused map carries it exactly)
         self.fused_step = None        # step of the last publication (synchronous mode)
@@ -121,10 +156,20 @@ class LandmarkBrokerNode(ManagedNode):
         self.sync_timeouts = 0        # synchronous steps fused without every robot
         self.reported_rejections = collections.Counter()  # as of the last health report
         self.reported_sync_timeouts = 0
+        self.reported_alignment = None  # each robot's alignment status as last reported
 
         self.fused_pub = self.create_lifecycle_publisher(LandmarkEstimateArray, FUSED_TOPIC,
                                                          LATEST_QOS)
         self.status_pub = self.create_lifecycle_publisher(BrokerStatus, '~/status', STREAM_QOS)
+        # With unknown starts: each such robot's fused map in its frame, the alignment, /tf.
+        self.own_fused_pubs = {robot: self.create_lifecycle_publisher(
+            LandmarkEstimateArray, OWN_FUSED_TOPIC.format(robot=robot), LATEST_QOS)
+            for robot in unknown}
+        self.alignment_pub = self.tf_pub = None
+        if unknown:
+            self.alignment_pub = self.create_lifecycle_publisher(
+                FrameAlignmentArray, '~/alignment', LATEST_QOS)
+            self.tf_pub = self.create_lifecycle_publisher(TFMessage, TF_TOPIC, TF_QOS)
         # A subscriber that has discovered these writers may not yet be known to them, and
         # misses what is published in between: robots (synchronous ones wait for this
         # subscription) are heard only once the outputs are matched on this side.
@@ -142,8 +187,32 @@ class LandmarkBrokerNode(ManagedNode):
         self.entities.append(self.create_timer(1.0, self.publish_status))
         self.get_logger().info(
             f'strategy={self.strategy}, {"synchronous" if self.synchronous else "free-running"}, '
-            f'robots={",".join(allowed) or "any"}')
+            f'robots={",".join(allowed) or "any"}'
+            + (f', unknown starts: {",".join(unknown)}, fleet frame {self.fleet_frame} '
+               f'({self.fleet_robot}\'s)' if unknown else ''))
         return SUCCESS
+
+    def set_frames(self, config, map_frame, fleet_frame):
+        """The fleet robot, the fleet frame and each robot's frame (module docstring).
+
+        Raises
+        ------
+        ConfigError
+            An empty fleet frame, or one named as a robot's frame.
+        """
+        self.map_frame = map_frame
+        self.unknown = config.unknown_start_robots
+        self.fleet_robot = config.fleet_frame_robot
+        if self.fleet_robot in self.unknown:
+            self.fleet_frame = fleet_frame
+            if not fleet_frame or fleet_frame in {map_frame, *map(own_map_frame, self.unknown)}:
+                raise ConfigError('fleet_frame', f'{fleet_frame!r}: empty, or a robot\'s frame')
+        else:
+            self.fleet_frame = map_frame
+
+    def robot_frame(self, robot):
+        """The frame a robot reports in: its own with an unknown start, else map_frame."""
+        return own_map_frame(robot) if robot in self.unknown else self.map_frame
 
     def on_activate(self, state):
         result = super().on_activate(state)
@@ -156,8 +225,10 @@ class LandmarkBrokerNode(ManagedNode):
                 self.destroy_subscription(entity)
             else:
                 self.destroy_timer(entity)
-        for publisher in (self.fused_pub, self.status_pub):
-            self.destroy_lifecycle_publisher(publisher)
+        for publisher in (self.fused_pub, self.status_pub, *self.own_fused_pubs.values(),
+                          self.alignment_pub, self.tf_pub):
+            if publisher is not None:
+                self.destroy_lifecycle_publisher(publisher)
         self.entities, self.broker = [], None
         return SUCCESS
 
@@ -169,11 +240,15 @@ class LandmarkBrokerNode(ManagedNode):
     def subscribe_when_outputs_matched(self):
         if not self.active or self.matching_timer not in self.entities:
             return  # listening already, or not yet active
-        if min(self.fused_pub.get_subscription_count(),
-               self.status_pub.get_subscription_count()) < self.required_output_subscribers:
+        outputs = [publisher for publisher in (
+            self.fused_pub, self.status_pub, *self.own_fused_pubs.values(), self.alignment_pub,
+            self.tf_pub, self.diagnostics.publisher) if publisher is not None]
+        if min(publisher.get_subscription_count()
+               for publisher in outputs) < self.required_output_subscribers:
             self.get_logger().info(
-                f'waiting for {self.required_output_subscribers} subscriber(s) on the fused map '
-                'and status before listening to the robots', throttle_duration_sec=LOG_THROTTLE_S)
+                f'waiting for {self.required_output_subscribers} subscriber(s) on every '
+                'output (fused maps, status, diagnostics) before listening to the robots',
+                throttle_duration_sec=LOG_THROTTLE_S)
             return
         self.entities.remove(self.matching_timer)
         self.destroy_timer(self.matching_timer)
@@ -261,9 +336,17 @@ class LandmarkBrokerNode(ManagedNode):
     # ---------------------------------------------------------------- outputs
     def publish_fused(self, step, stamp):
         fused = self.broker.fuse(self.now_s())
+        hold = self.required_output_subscribers > 0
+        # Robots of unknown start first: each waits for its own copy (synchronous runs).
+        for robot, publisher in self.own_fused_pubs.items():
+            publish_latest(publisher, conversions.fused_map_message(
+                self.broker.fused_map_for(robot, fused),
+                Header(frame_id=self.robot_frame(robot), stamp=stamp), self.get_name(), step),
+                hold)
         publish_latest(self.fused_pub, conversions.fused_map_message(
-            fused, Header(frame_id=self.map_frame, stamp=stamp), self.get_name(), step),
-            hold=self.required_output_subscribers > 0)
+            fused, Header(frame_id=self.fleet_frame, stamp=stamp), self.get_name(), step), hold)
+        if self.unknown:
+            self.publish_alignment(step, stamp, hold)
         if self.waiting_since is not None and (self.fused_step is None or step > self.fused_step):
             self.round_trip_ms = 1e3 * (time.monotonic() - self.waiting_since)
         self.fused_step, self.fused_stamp, self.changed = step, stamp, False
@@ -271,13 +354,32 @@ class LandmarkBrokerNode(ManagedNode):
         self.fused_count = len(fused)
         self.publish_status()
 
+    def publish_alignment(self, step, stamp, hold):
+        """Every robot's alignment on ~/alignment, and fleet -> <robot>/map on /tf for the
+        aligned ones (not for robots whose frame is the fleet frame's name itself)."""
+        states = self.broker.alignment_states
+        frames = {robot: self.robot_frame(robot) for robot in states}
+        transforms = [transform_message(self.fleet_frame, frames[robot], stamp,
+                                        conversions.transform_pose(state.transform))
+                      for robot, state in states.items()
+                      if state.status == 'aligned' and frames[robot] != self.fleet_frame]
+        if transforms:
+            self.tf_pub.publish(tf_message(transforms))
+        publish_latest(self.alignment_pub, conversions.alignment_message(
+            states, frames, Header(frame_id=self.fleet_frame, stamp=stamp), self.fleet_robot,
+            step), hold)
+        statuses = {robot: state.status for robot, state in states.items()}
+        if statuses != self.reported_alignment:  # told at once, not at the next report
+            self.reported_alignment = statuses
+            self.diagnostics.publish_more()
+
     def publish_status(self):
         if not self.active:
             return
         now = self.now_s()
         rejections = self.broker.rejection_counts
         reasons = sorted(rejections)
-        header = Header(frame_id=self.map_frame, stamp=self.get_clock().now().to_msg())
+        header = Header(frame_id=self.fleet_frame, stamp=self.get_clock().now().to_msg())
         self.status_pub.publish(BrokerStatus(
             header=header, step=self.fused_step or 0, strategy=self.strategy,
             live_robots=sorted(self.broker.live_robots(now)),
@@ -357,6 +459,50 @@ class LandmarkBrokerNode(ManagedNode):
         for reason, count in sorted(rejected.items()):
             health.value(f'rejected {reason} (last period)', count)
         return health, f'fusing {len(live)} robot(s), step {self.fused_step}'
+
+
+    def alignment_health(self):
+        """Each alignment's health for /diagnostics (the fleet robot's and those of unknown
+        start): ``[(task, hardware id, Health, ok message)]``.
+
+        OK: the fleet robot, or aligned (since which step). WARN: not heard yet, waiting (how
+        many landmarks it shares with the fleet map, of how many needed), or its last fit was
+        refused (why); such a robot runs as alone.
+        """
+        if self.broker is None or not self.unknown:
+            return []
+        states = self.broker.alignment_states
+        needed = self.broker.config.alignment.min_shared_landmarks
+        reports = []
+        for robot in sorted({self.fleet_robot, *self.unknown}):
+            health, state, ok = Health(), states.get(robot), ''
+            health.value('frame', self.robot_frame(robot))
+            if state is None:
+                health.warn('not heard yet: runs alone')
+            elif robot == self.fleet_robot:
+                ok = f'the fleet frame ({self.fleet_frame})'
+            elif state.status == 'aligned':
+                ok = f'aligned since step {state.aligned_since_step}'
+            elif state.status == 'waiting':
+                health.warn(f'waiting: {state.shared_count} landmark(s) shared with the fleet '
+                            f'map, {needed} needed; runs alone')
+            else:
+                health.warn(f'rejected ({state.reason}): {state.result.detail}; runs alone')
+            if state is not None:
+                aligned = state.status == 'aligned'
+                pose = conversions.transform_pose(state.transform) if aligned else ('',) * 3
+                deviations = (np.sqrt(np.diag(state.covariance))[conversions.POSE_ORDER]
+                              if aligned else ('',) * 3)
+                for key, item in (
+                        ('status', state.status), ('shared landmarks', state.shared_count),
+                        ('aligned since step', '' if state.aligned_since_step is None
+                         else state.aligned_since_step), ('reason', state.reason or ''),
+                        ('x [m]', pose[0]), ('y [m]', pose[1]), ('yaw [rad]', pose[2]),
+                        ('x std [m]', deviations[0]), ('y std [m]', deviations[1]),
+                        ('yaw std [rad]', deviations[2])):
+                    health.value(key, item)
+            reports.append((f'alignment of {robot}', robot, health, ok))
+        return reports
 
 
 def main(args=None):
