@@ -22,6 +22,10 @@ Matching
 * Landmark errors come from the whole map each robot publishes after every step
   (``/R/landmarks``) against the true map (``/landmarks/ground_truth``); a landmark not
   yet in a robot's map has a NaN error at that step.
+* A robot whose poses (``/R/pose``) are in another frame than its ground truth estimates in
+  its own frame (``R/map``: its start was unknown), whose origin is its start: its poses and
+  maps are evaluated moved into the truth's frame by its first true pose (the feeders send
+  it at the start), as the offline pipeline does with the true start.
 * Only what a robot accepted counts. A robot publishes its map (``/R/landmarks``) after
   every step it runs, with that step's index and its observations' stamp; an observation
   set (``/R/landmark_observations``) is evaluated only if the robot ran it, i.e. published
@@ -76,6 +80,13 @@ early, the steps that ran evaluated) and ``start_step`` (a replay from a later s
     ``landmark_nees_mean`` and ``landmark_nees_within_95`` (2 dof) over its final map;
     ``observation_sets_skipped`` (in the bag, not run by the robot: not evaluated) and
     ``rejected_inputs`` (reason to count, from its last status; null without one).
+    ``alignment`` (null unless the broker aligned robots: ``/landmark_broker/alignment``):
+    ``fleet_robot`` (whether its frame is the fleet frame), ``first_aligned_step`` and
+    ``first_aligned_s`` (stamp [s] of that step), ``steps_aligned``, ``aligned_at_end``;
+    against the true transform (from the true starts: the robots' first true poses) at the
+    last step, if aligned then, ``final_rotation_error_deg``, ``final_translation_error_m``
+    and ``final_transform_nees`` (3 dof); over the aligned steps ``transform_nees_mean`` and
+    ``transform_nees_within_95`` (null for the fleet robot, whose frame is the fleet frame).
     A consistent estimator has a mean NEES of the dof (3 or 2) and 95 % within the bound;
     a larger mean means overconfident covariances.
 """
@@ -93,8 +104,9 @@ import yaml
 from fastslam_bag import bag_io
 from fastslam_util.conversions import stamp_to_nanoseconds, yaw_of
 from fastslam_util.rules import wrap_angle
-from landmark_broker.core.alignment import (transform_between_poses, transform_estimates,
-                                            transform_poses)
+from landmark_broker.conversions import alignment_transform
+from landmark_broker.core.alignment import (transform_between_poses, transform_error,
+                                            transform_estimates, transform_poses)
 
 POSE_NEES_BOUND_95 = 7.814727903251178  # chi-square 95 % quantile, 3 dof
 LANDMARK_NEES_BOUND_95 = 5.991464547107979  # chi-square 95 % quantile, 2 dof: -2 ln 0.05
@@ -105,6 +117,7 @@ RUN_METADATA_KEYS = ('scenario', 'seed', 'particles', 'fusion', 'fusion_mode', '
                      'replay_of', 'steps', 'wall_s', 'stepping_s', 'status', 'start_step')
 TRUE_MAP_TOPIC = '/landmarks/ground_truth'
 BROKER_STATUS = ('/landmark_broker/status', 'fastslam_msgs/msg/BrokerStatus')
+ALIGNMENT = ('/landmark_broker/alignment', 'fastslam_msgs/msg/FrameAlignmentArray')
 # Per-robot topics read for the metrics, by topic suffix, and the type each must have.
 ROBOT_TOPIC_TYPES = {
     'ground_truth': 'geometry_msgs/msg/PoseStamped',
@@ -304,6 +317,38 @@ class RobotSeries:
 
 
 @dataclass(frozen=True)
+class AlignmentSeries:
+    """Where the broker put one robot's frame in the fleet frame, step by step.
+
+    Attributes
+    ----------
+    steps : numpy.ndarray of int64, shape (K,)
+        Steps fused, ascending.
+    stamps_s : numpy.ndarray, shape (K,)
+        Their stamps [s].
+    aligned : numpy.ndarray of bool, shape (K,)
+        Whether the robot was aligned after each.
+    transforms : numpy.ndarray, shape (K, 3)
+        ``(theta [rad], tx [m], ty [m])`` of its frame in the fleet frame; NaN when not
+        aligned.
+    covariances : numpy.ndarray, shape (K, 3, 3)
+        Their covariances; NaN when not aligned.
+    true_transform : numpy.ndarray, shape (3,)
+        The truth, from the true origins of its frame and of the fleet frame.
+    fleet : numpy.ndarray of bool, shape ()
+        Whether its frame is the fleet frame.
+    """
+
+    steps: np.ndarray
+    stamps_s: np.ndarray
+    aligned: np.ndarray
+    transforms: np.ndarray
+    covariances: np.ndarray
+    true_transform: np.ndarray
+    fleet: np.ndarray
+
+
+@dataclass(frozen=True)
 class RunSeries:
     """Everything the metrics of a run are computed from.
 
@@ -330,6 +375,8 @@ class RunSeries:
         without a status are left out).
     fusion_strategy : str or None
         The strategy the broker's status reports; None without a broker status.
+    alignments : dict of str to AlignmentSeries
+        Per robot the broker aligned (runs with unknown starts), in name order.
     """
 
     landmark_ids: np.ndarray
@@ -341,6 +388,7 @@ class RunSeries:
     rejected_inputs: dict = field(default_factory=dict)
     reported_particles: dict = field(default_factory=dict)
     fusion_strategy: str = None
+    alignments: dict = field(default_factory=dict)
 
     def first_sightings(self):
         """Landmark id to ``{robot: first step it observed the landmark}``."""
@@ -482,6 +530,8 @@ class RunRecords:
         self.particles = {}  # robot -> Counter of the particle counts its statuses report
         self.fusion_strategy = None  # as the broker's last status says
         self.frames = {}  # robot -> origin (x, y, yaw) of the frame it estimates in
+        self.alignments = {}  # robot -> {step: (stamp [ns], transform or None, covariance)}
+        self.fleet_robot = None  # whose frame the alignments are in
 
     def set_frame(self, robot, origin_pose):
         """The robot estimates in its own frame, whose origin is ``origin_pose`` ``(x, y,
@@ -503,6 +553,31 @@ class RunRecords:
         moved_maps = {step: (ids, *transform_estimates(transform, exact, means, covariances))
                       for step, (ids, means, covariances) in maps.items()}
         return moved_estimates, moved_maps
+
+    def add_alignment(self, fleet_robot, robot, step, stamp_ns, transform=None, covariance=None):
+        """Where the broker put ``robot``'s frame in ``fleet_robot``'s after ``step``: the
+        transform ``(theta, tx, ty)`` with its (3, 3) covariance, None when not aligned (the
+        last one given for a step counts)."""
+        self.fleet_robot = fleet_robot
+        self.alignments.setdefault(robot, {})[int(step)] = (stamp_ns, transform, covariance)
+
+    def _alignment_series(self, robot):
+        """The :class:`AlignmentSeries` of one robot's alignments."""
+        rows = sorted(self.alignments[robot].items())
+        aligned = np.array([transform is not None for _, (_, transform, _) in rows], dtype=bool)
+        transforms = np.full((len(rows), 3), np.nan)
+        covariances = np.full((len(rows), 3, 3), np.nan)
+        for index, (_, (_, transform, covariance)) in enumerate(rows):
+            if transform is not None:
+                transforms[index], covariances[index] = transform, covariance
+        origin = (0.0, 0.0, 0.0)  # of a frame that is the truth's
+        return AlignmentSeries(
+            steps=np.array([step for step, _ in rows], dtype=np.int64),
+            stamps_s=np.array([stamp for _, (stamp, _, _) in rows], dtype=np.float64) * 1e-9,
+            aligned=aligned, transforms=transforms, covariances=covariances,
+            true_transform=transform_between_poses(self.frames.get(self.fleet_robot, origin),
+                                                   self.frames.get(robot, origin)),
+            fleet=np.array(robot == self.fleet_robot))
 
     def add_truth(self, robot, stamp_ns, pose):
         """A true pose ``(x, y, yaw)``."""
@@ -574,7 +649,9 @@ class RunRecords:
                          reported_particles={name: self.particles[name].most_common(1)[0][0]
                                              for name in sorted(self.truth)
                                              if name in self.particles},
-                         fusion_strategy=self.fusion_strategy)
+                         fusion_strategy=self.fusion_strategy,
+                         alignments={name: self._alignment_series(name)
+                                     for name in sorted(self.alignments)})
 
 
 PROGRESS_PERIOD_S = 2.0
@@ -603,8 +680,9 @@ def read_run(bag_path, progress=None):
     log_times = []
     true_map = None
     records = RunRecords()
-    wanted = (lambda topic: topic in (TRUE_MAP_TOPIC, BROKER_STATUS[0])
+    wanted = (lambda topic: topic in (TRUE_MAP_TOPIC, BROKER_STATUS[0], ALIGNMENT[0])
               or ROBOT_TOPIC.match(topic) is not None)
+    frames = {}  # (robot, kind) -> frame of its first pose and ground truth
     counts, messages = _read_bag(bag_path, wanted)
     total = sum(count for topic, count in counts.items() if wanted(topic))
     started = last_report = time.monotonic()
@@ -622,10 +700,18 @@ def read_run(bag_path, progress=None):
         if (topic, msgtype) == BROKER_STATUS:
             records.fusion_strategy = msg.strategy
             continue
+        if (topic, msgtype) == ALIGNMENT:
+            stamp = stamp_to_nanoseconds(msg.header.stamp)
+            for entry in msg.robots:
+                records.add_alignment(msg.fleet_robot, entry.robot_id, msg.step, stamp,
+                                      *(alignment_transform(entry) if entry.status == 'aligned'
+                                        else ()))
+            continue
         if robot_topic is None or ROBOT_TOPIC_TYPES[robot_topic.group(2)] != msgtype:
             continue  # e.g. /landmarks/ground_truth, which looks like a robot's
         robot, kind = robot_topic.groups()
         stamp = stamp_to_nanoseconds(msg.header.stamp)
+        frames.setdefault((robot, kind), msg.header.frame_id)
         if kind == 'status':
             if hasattr(msg, 'rejected_reasons'):
                 records.add_rejections(robot, msg.rejected_reasons, msg.rejected_counts)
@@ -646,6 +732,10 @@ def read_run(bag_path, progress=None):
     if not records.truth:
         raise EvaluationError(f'{bag_path}: no robot ground truth (/<robot>/ground_truth) '
                               'in the bag')
+    for robot, truth in records.truth.items():
+        if frames.get((robot, 'pose'), frames[robot, 'ground_truth']) != frames[
+                robot, 'ground_truth']:  # its own frame, origin at its start (module docstring)
+            records.set_frame(robot, min(truth)[1])
     return records.series(true_map[0], true_map[1], counts,
                           (log_times[-1] - log_times[0]) * 1e-9)
 
@@ -664,10 +754,14 @@ def save_series(series, path):
                                             'rejected_inputs': series.rejected_inputs,
                                             'reported_particles': series.reported_particles,
                                             'fusion_strategy': series.fusion_strategy})),
+        'aligned_robots': np.array(list(series.alignments), dtype=str),
     }
     for name, robot in series.robots.items():
         for field in fields(RobotSeries):
             arrays[f'{name}.{field.name}'] = getattr(robot, field.name)
+    for name, alignment in series.alignments.items():
+        for field in fields(AlignmentSeries):
+            arrays[f'alignment.{name}.{field.name}'] = getattr(alignment, field.name)
     np.savez_compressed(path, **arrays)
 
 
@@ -684,6 +778,11 @@ def load_series(path):
             robots = {name: RobotSeries(**{field.name: data[f'{name}.{field.name}']
                                            for field in fields(RobotSeries)})
                       for name in data['robot_names'].tolist()}
+            alignments = {name: AlignmentSeries(**{
+                field.name: data[f'alignment.{name}.{field.name}']
+                for field in fields(AlignmentSeries)})
+                for name in (data['aligned_robots'].tolist() if 'aligned_robots' in data
+                             else [])}
             return RunSeries(
                 landmark_ids=data['landmark_ids'],
                 landmark_positions=data['landmark_positions'],
@@ -691,6 +790,7 @@ def load_series(path):
                 message_counts=dict(zip(data['message_topics'].tolist(),
                                         data['message_counts'].tolist())),
                 bag_duration_s=float(data['bag_duration_s']),
+                alignments=alignments,
                 **(json.loads(str(data['inputs_json'])) if 'inputs_json' in data else {}))
     except (OSError, ValueError, KeyError) as err:
         raise EvaluationError(f'{path}: not a readable series file: {err}') from None
@@ -756,6 +856,37 @@ def _robot_summary(robot, landmark_ids, shared_ids, skipped=0, rejected=None, pa
     }
 
 
+def _alignment_summary(alignment):
+    """The ``alignment`` entry of a robot's summary (module docstring), None without one."""
+    if alignment is None:
+        return None
+    aligned = alignment.aligned
+    first = int(np.argmax(aligned)) if aligned.any() else None
+    summary = {
+        'fleet_robot': bool(alignment.fleet),
+        'first_aligned_step': None if first is None else int(alignment.steps[first]),
+        'first_aligned_s': None if first is None else float(alignment.stamps_s[first]),
+        'steps_aligned': int(aligned.sum()),
+        'aligned_at_end': bool(aligned.size and aligned[-1]),
+        'final_rotation_error_deg': None, 'final_translation_error_m': None,
+        'final_transform_nees': None, 'transform_nees_mean': None,
+        'transform_nees_within_95': None}
+    if alignment.fleet or first is None:
+        return summary
+    errors = np.array([transform_error(transform, covariance, alignment.true_transform)
+                       for transform, covariance in zip(alignment.transforms[aligned],
+                                                        alignment.covariances[aligned])])
+    transform_nees = errors[:, 2]
+    summary.update(transform_nees_mean=_mean_or_none(transform_nees),
+                   transform_nees_within_95=_fraction_within(transform_nees,
+                                                             POSE_NEES_BOUND_95))
+    if summary['aligned_at_end']:
+        summary.update(final_rotation_error_deg=math.degrees(errors[-1, 0]),
+                       final_translation_error_m=float(errors[-1, 1]),
+                       final_transform_nees=float(errors[-1, 2]))
+    return summary
+
+
 def summarize(series, metadata=None, bag_path=None):
     """The JSON-ready summary of a run (schema: this module's docstring).
 
@@ -779,6 +910,8 @@ def summarize(series, metadata=None, bag_path=None):
                                    series.rejected_inputs.get(name),
                                    series.reported_particles.get(name))
               for name, robot in series.robots.items()}
+    for name, robot in robots.items():
+        robot['alignment'] = _alignment_summary(series.alignments.get(name))
     steps_evaluated = max(robot['pose_steps'] for robot in robots.values())
     final_steps = [robot['final_step'] for robot in robots.values()
                    if robot['final_step'] is not None]

@@ -19,6 +19,7 @@ not a node: nothing here is published.
 import argparse
 import ast
 import dataclasses
+import itertools
 import sys
 import time
 
@@ -87,7 +88,8 @@ def run_pipeline(robots, steps, true_map, strategy=BrokerConfig.strategy,
         such a robot starts at (0, 0, 0) in its own frame and reports in it; the broker
         aligns it (``BrokerConfig.unknown_start_robots``) and sends it the fused map in its
         frame once aligned; the evaluation moves its estimates into the world by its true
-        start (``RunRecords.set_frame``).
+        start (``RunRecords.set_frame``); the series holds each alignment
+        (``RunSeries.alignments``).
     observe : callable, optional
         ``observe(step, inputs, loops, broker)`` after each step's fused map was applied
         (``broker`` None for ``'none'``): for studies that follow the run.
@@ -137,6 +139,10 @@ def run_pipeline(robots, steps, true_map, strategy=BrokerConfig.strategy,
                                observed.observation_counts)
         if broker is not None:
             fused_map = broker.fuse(robot_step.stamp_s)
+            for name, state in broker.alignment_states.items():  # as the broker publishes it
+                records.add_alignment(broker.config.fleet_frame_robot, name, step, stamp_ns,
+                                      *((state.transform, state.covariance)
+                                        if state.status == 'aligned' else ()))
             for name in names:
                 loops[name].apply_fused_map(step, [
                     (e.landmark_id, e.mean, e.covariance, e.observation_count, e.contributors)
@@ -153,7 +159,7 @@ def run_pipeline(robots, steps, true_map, strategy=BrokerConfig.strategy,
 
 def scenario_run(scenario, seed, particles=100, strategy=BrokerConfig.strategy,
                  parameters=None, overrides=None, told_noise=(1.0, 1.0), broker_options=None,
-                 tamper=None, unknown_starts=(), observe=None):
+                 tamper=None, unknown_starts=(), observe=None, steps=None):
     """A synchronous simulated run of a shipped scenario, a scenario file or a Scenario.
 
     ``parameters``: FastSLAM node parameters beside those ``run_scenario`` gives (the
@@ -161,7 +167,8 @@ def scenario_run(scenario, seed, particles=100, strategy=BrokerConfig.strategy,
     ``told_noise``: factors on the standard deviations of the motion and the observation
     noise the filters are told (1: the world's); ``unknown_starts``: names of the robots
     whose start is unknown besides those the scenario marks ``start_unknown``;
-    ``broker_options``, ``tamper``, ``observe``: as :func:`run_pipeline`.
+    ``broker_options``, ``tamper``, ``observe``: as :func:`run_pipeline`; ``steps``: the
+    first steps only (``run_scenario --steps``), None every step.
     """
     scenario = as_scenario(scenario)
     robots, starts = {}, {}
@@ -178,7 +185,8 @@ def scenario_run(scenario, seed, particles=100, strategy=BrokerConfig.strategy,
     if not unknown <= starts.keys():
         raise ValueError(f'unknown_starts names robots not in the scenario: '
                          f'{sorted(unknown - starts.keys())}')
-    return run_pipeline(robots, _scenario_steps(scenario, World(scenario, seed=seed)),
+    inputs = _scenario_steps(scenario, World(scenario, seed=seed))
+    return run_pipeline(robots, itertools.islice(inputs, steps),
                         (scenario.landmark_ids, scenario.landmark_positions), strategy,
                         broker_options, tamper,
                         {name: starts[name] for name in starts if name in unknown}, observe)
