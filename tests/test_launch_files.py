@@ -167,7 +167,7 @@ def launch_module(path, monkeypatch):
 
 CONTEXT = {'scenario': 'paper_two_robots', 'strategy': '', 'num_particles': '', 'mode': 'synchronous',
            'seed': '', 'fusion_mode': '', 'replay': '', 'record': 'false', 'bag': '', 'rate_hz': '',
-           'steps': '', 'sync_timeout_s': '', 'startup_timeout_s': ''}
+           'steps': '', 'sync_timeout_s': '', 'startup_timeout_s': '', 'unknown_starts': ''}
 
 
 def whole_run_actions(monkeypatch, **arguments):
@@ -261,6 +261,24 @@ def test_whole_run_launch_starts_what_run_scenario_starts(monkeypatch, tmp_path,
         assert robot['num_particles'] == 70 and robot['fusion_mode'] == 'replace'
         assert robot['fusion_wait_timeout_s'] == 8.0
         assert robot.get('required_output_subscribers') == (1 if bag else None)
+
+
+@pytest.mark.parametrize('robots', ['all', 'robot2'])
+def test_unknown_starts_reach_the_robots_and_the_broker_as_from_run_scenario(monkeypatch,
+                                                                             tmp_path, robots):
+    bag = tmp_path / 'launched'
+    actions = whole_run_actions(monkeypatch, unknown_starts=robots, record='true', bag=str(bag))
+    expected = planned('--unknown-starts', *([] if robots == 'all' else [robots]), bag=bag)
+    assert launched_nodes(actions) == expected
+    unknown = ['robot1', 'robot2'] if robots == 'all' else ['robot2']
+    recorder, broker, *robot_nodes, _ = expected
+    assert broker[3]['unknown_start_robots'] == unknown
+    assert [robot[3].get('start_unknown', False) for robot in robot_nodes] == [
+        name in unknown for name in ('robot1', 'robot2')]
+    assert {f'/{name}/fused_landmarks={"fastslam_msgs/msg/LandmarkEstimateArray"}'
+            for name in unknown} | {
+        '/landmark_broker/alignment=fastslam_msgs/msg/FrameAlignmentArray'} <= set(
+        recorder[3]['topics'])
 
 
 def test_every_whole_run_argument_is_declared_with_a_description(monkeypatch):

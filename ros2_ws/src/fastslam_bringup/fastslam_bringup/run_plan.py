@@ -19,6 +19,7 @@ from fastslam_robot.core.config import FastSlamConfig
 from fastslam_sim.core.scenario import (ScenarioError, load_scenario, robot_filter_seed,
                                         shipped_scenario_path)
 from landmark_broker.core.broker import BrokerConfig
+from landmark_broker.core.validation import InvalidConfigError
 
 from .run_console import say
 from .run_graph import NODE_NAMES, full_name
@@ -59,6 +60,11 @@ BROKER_TOPICS = [
     (FUSED_TOPIC, 'fastslam_msgs/msg/LandmarkEstimateArray', True),
     ('/landmark_broker/status', 'fastslam_msgs/msg/BrokerStatus', False),
 ]
+# With robots whose start is unknown: the broker's alignment, and each such robot's fused map.
+ALIGNMENT_TOPICS = [('/landmark_broker/alignment', 'fastslam_msgs/msg/FrameAlignmentArray', True)]
+UNKNOWN_START_TOPICS = [('/{r}/fused_landmarks', 'fastslam_msgs/msg/LandmarkEstimateArray', True)]
+# --unknown-starts without names: every robot of the run.
+EVERY_ROBOT = 'all'
 
 
 # (package, executable) of each kind of node a run starts.
@@ -92,8 +98,10 @@ class RunOptions:
     """What a run is asked for (run_scenario's options, the launch file's arguments).
 
     None: the scenario's (seed), the replayed run's, else :data:`DEFAULTS`. Times in
-    seconds of wall time; ``robots`` a comma-separated subset; ``external``,
-    ``node_prefix`` and ``netns`` as run_scenario's repeatable options.
+    seconds of wall time; ``robots`` a comma-separated subset; ``unknown_starts`` the
+    robots whose start is unknown besides those the scenario (or the replayed run) says,
+    comma-separated, or :data:`EVERY_ROBOT`; ``external``, ``node_prefix`` and ``netns`` as
+    run_scenario's repeatable options.
     """
 
     scenario: str = 'paper_two_robots'
@@ -109,6 +117,7 @@ class RunOptions:
     start_s: float = None
     robots: str = None
     robot_params: str = None
+    unknown_starts: str = None
     sync_timeout_s: float = 30.0
     startup_timeout_s: float = 60.0
     live: int = None
@@ -157,13 +166,18 @@ class PlannedNode:
         return full_name(NODE_NAMES[self.executable], f'/{self.namespace or ""}')
 
 
-def run_topics(robots, fusion):
-    """(name, type, latched) of every topic a run of ``robots`` records."""
+def run_topics(robots, fusion, unknown_starts=()):
+    """(name, type, latched) of every topic a run of ``robots`` records (``unknown_starts``:
+    those of them whose start is unknown)."""
     topics = list(WORLD_TOPICS)
     for robot in robots:
         topics += [(name.format(r=robot), kind, latched) for name, kind, latched in ROBOT_TOPICS]
     if fusion != 'none':
         topics += BROKER_TOPICS
+        if unknown_starts:
+            topics += ALIGNMENT_TOPICS + [(name.format(r=robot), kind, latched)
+                                          for robot in unknown_starts
+                                          for name, kind, latched in UNKNOWN_START_TOPICS]
     return topics
 
 
@@ -241,6 +255,7 @@ class RunPlan:
         self.fusion = self._known('fusion', options.fusion, previous, replay)
         self.fusion_mode = self._known('fusion_mode', options.fusion_mode, previous, replay)
         self.previous_robot_parameters = previous.get('robot_parameters', {})
+        self.unknown_starts = self.select_unknown_starts(options.unknown_starts)
         self.node_prefixes = self.parse_node_prefixes(options.node_prefix, options.netns)
         self.external = self.parse_external(options.external)
         if self.assumed:
@@ -294,8 +309,10 @@ class RunPlan:
         steps = f'the first {self.options.steps} steps' if self.options.steps else 'every step'
         if self.start_step:
             steps += f' from step {self.start_step}'
-        return (f'{source}: {", ".join(self.robots)}, {self.particles} particles, fusion '
-                f'{self.fusion}, {self.options.mode}, {steps}')
+        unknown = (f', unknown starts: {", ".join(self.unknown_starts)}' if self.unknown_starts
+                   else '')
+        return (f'{source}: {", ".join(self.robots)}{unknown}, {self.particles} particles, '
+                f'fusion {self.fusion}, {self.options.mode}, {steps}')
 
     def node_names(self):
         """The names of the run's processes, as --node-prefix and the logs call them."""
@@ -345,6 +362,31 @@ class RunPlan:
                 external.append(node)
         return external
 
+    def select_unknown_starts(self, selection):
+        """The robots of the run whose start is unknown, in run order: those named (or
+        every robot), those the scenario marks ``start_unknown``, those the replayed run
+        ran so; refused with fusion other than covariance intersection (BrokerConfig)."""
+        named = set()
+        if selection:
+            named = {r.strip() for r in selection.split(',') if r.strip()}
+            if named == {EVERY_ROBOT}:
+                named = set(self.robots)
+            elif named - set(self.robots):
+                raise RunError(f'--unknown-starts: {", ".join(sorted(named - set(self.robots)))} '
+                               f'not in this run (robots: {", ".join(self.robots)})')
+        if self.scenario is not None:
+            named |= {robot.name for robot in self.scenario.robots if robot.start_unknown}
+        named |= {robot for robot, parameters in self.previous_robot_parameters.items()
+                  if parameters.get('start_unknown')}
+        unknown = [robot for robot in self.robots if robot in named]
+        if unknown and self.fusion != 'none':
+            try:
+                BrokerConfig(strategy=self.fusion, allowed_robots=tuple(self.robots),
+                             unknown_start_robots=tuple(unknown)).validate()
+            except InvalidConfigError as error:
+                raise RunError(f'--unknown-starts: {error}') from error
+        return unknown
+
     def select_robots(self, selection):
         if not selection:
             return list(self.input_robots)
@@ -364,7 +406,9 @@ class RunPlan:
             parameters.update(self.scenario.filter_noise_parameters())
         if self.options.robot_params:
             parameters.update(yaml.safe_load(Path(self.options.robot_params).read_text()) or {})
-        if robot in self.start_poses:  # a replay from a later step
+        if robot in self.unknown_starts:
+            parameters['start_unknown'] = True
+        elif robot in self.start_poses:  # a replay from a later step
             parameters.update(initial_pose_from_odometry=False,
                               initial_pose=list(self.start_poses[robot]))
         parameters.update({
@@ -380,10 +424,11 @@ class RunPlan:
         return parameters
 
     def broker_parameters(self, recorded=True):
+        unknown = {'unknown_start_robots': list(self.unknown_starts)} if self.unknown_starts else {}
         return {'use_sim_time': True, 'strategy': self.fusion,
                 'synchronous': self.options.mode == 'synchronous',
                 'sync_wait_timeout_s': self.options.sync_timeout_s / 3,
-                'allowed_robots': list(self.robots), **RECORDED_OUTPUTS[recorded]}
+                'allowed_robots': list(self.robots), **unknown, **RECORDED_OUTPUTS[recorded]}
 
     def feeder_parameters(self, recorded=True, timing_file=None):
         """The simulator's (or, replaying, the bag player's) parameters."""
@@ -432,7 +477,7 @@ class RunPlan:
         recorded = bag is not None
         nodes = []
         if recorded:
-            topics = run_topics(self.robots, self.fusion)
+            topics = run_topics(self.robots, self.fusion, self.unknown_starts)
             nodes.append(PlannedNode('recorder', *EXECUTABLES['recorder'], {
                 'use_sim_time': True, 'output': str(Path(bag).resolve()),
                 'topics': [f'{name}={kind}' for name, kind, _ in topics],

@@ -3,6 +3,7 @@
     run_scenario --scenario paper_two_robots --seed 7 --particles 100 \\
                  --fusion covariance_intersection --out bags/demo
     run_scenario --scenario four_robots --steps 50 --out bags/four_short
+    run_scenario --scenario paper_two_robots --unknown-starts --out bags/unknown
     run_scenario --replay bags/demo --particles 1000 --out bags/demo_1000
     run_scenario --replay bags/mrclam7 --robots robot1,robot2 --start-s 120 --steps 300 \\
                  --out bags/mrclam_minute
@@ -46,7 +47,8 @@ A failed run's folder holds its logs and a run.yaml saying `status: failed`; the
 command replaces it.
 
 --steps N runs the first N steps; a replay can start later (--start-step, --start-s),
-each robot from its true pose there. A replayed bag without the run.yaml of a recorded
+each robot from its true pose there. --unknown-starts: the robots do not know where they
+start (all, or those named): each maps in its own frame, aligned by the broker. A replayed bag without the run.yaml of a recorded
 run (a plain rosbag2 bag of the input topics) is replayed with the defaults, which the
 runner names.
 
@@ -66,7 +68,8 @@ from .evaluation import EvaluationError
 from .run_console import bag_size_text, say, summary_lines
 from .run_domain import (DEFAULT_RUN_DOMAINS, RUN_DOMAINS_VARIABLE, EnvironmentRefused,
                          claim_run_domain, domain_id, environment_problems)
-from .run_plan import DEFAULTS, FUSION_CHOICES, FUSION_MODES, MODES, RunError, RunOptions, RunPlan
+from .run_plan import (DEFAULTS, EVERY_ROBOT, FUSION_CHOICES, FUSION_MODES, MODES, RunError,
+                       RunOptions, RunPlan)
 from .run_processes import ForeignNodes, StopRequest, execute
 from .run_record import prepare_output, write_failed_record, write_run_record
 
@@ -127,6 +130,11 @@ def parse_args(argv):
     parser.add_argument('--robots', help='comma-separated subset of the robots to run')
     parser.add_argument('--robot-params', metavar='YAML',
                         help='extra FastSLAM node parameters (a flat mapping) for every robot')
+    parser.add_argument('--unknown-starts', nargs='?', const=EVERY_ROBOT, metavar='ROBOTS',
+                        help='robots whose start is unknown (comma-separated; without a value: '
+                             'every robot): each maps in its own frame <robot>/map and the broker '
+                             'aligns it from shared landmarks (docs/fusion.md); besides those the '
+                             'scenario (or the replayed run) marks so')
     parser.add_argument('--out', required=True, help='output folder (the bag folder)')
     parser.add_argument('--overwrite', action='store_true', help='replace an existing --out')
     parser.add_argument('--sync-timeout-s', type=float, default=defaults.sync_timeout_s,

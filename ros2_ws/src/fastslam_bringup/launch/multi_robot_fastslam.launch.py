@@ -53,6 +53,7 @@ ARGUMENTS = {'scenario': ('scenario', str), 'replay': ('replay', str),
              'strategy': ('fusion', str), 'fusion_mode': ('fusion_mode', str),
              'num_particles': ('particles', int), 'seed': ('seed', int), 'mode': ('mode', str),
              'rate_hz': ('rate_hz', float), 'steps': ('steps', int),
+             'unknown_starts': ('unknown_starts', str),
              'sync_timeout_s': ('sync_timeout_s', float),
              'startup_timeout_s': ('startup_timeout_s', float)}
 
@@ -206,6 +207,10 @@ def generate_launch_description():
                                           'own); synchronous: at most this many (empty: no cap)'),
         DeclareLaunchArgument('steps', default_value='',
                               description='Run the first N steps only; empty: every step'),
+        DeclareLaunchArgument('unknown_starts', default_value='',
+                              description='Robots whose start is unknown, as run_scenario '
+                                          '--unknown-starts: comma-separated, or all; empty: '
+                                          'those the scenario (the replayed run) marks'),
         DeclareLaunchArgument('sync_timeout_s', default_value='',
                               description='Synchronous: wall time before giving up on a silent '
                                           f'node, as run_scenario\'s; empty: '
