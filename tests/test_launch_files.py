@@ -462,6 +462,20 @@ def test_a_launched_replay_gets_what_a_run_scenario_replay_gets(monkeypatch, tmp
     assert player[3]['bag'] == str(bag.resolve())
 
 
+def test_a_replay_of_a_run_with_unknown_starts_keeps_them_unknown(monkeypatch, tmp_path):
+    """The robots the replayed run ran with unknown starts (their start_unknown in run.yaml)
+    stay so, and the broker is told: else it would fuse their own frames as one."""
+    bag = fake_bag(monkeypatch, tmp_path / 'recorded')
+    (bag / 'run.yaml').write_text(yaml.safe_dump({
+        'scenario': 'paper_two_robots', 'robots': ['robot1', 'robot2'],
+        'robot_parameters': {'robot1': {}, 'robot2': {'start_unknown': True}}}))
+    for nodes in (planned('--replay', str(bag)),
+                  launched_nodes(whole_run_actions(monkeypatch, replay=str(bag)))):
+        broker, robot1, robot2, _ = nodes
+        assert broker[3]['unknown_start_robots'] == ['robot2']
+        assert 'start_unknown' not in robot1[3] and robot2[3]['start_unknown'] is True
+
+
 def test_a_launched_replay_of_a_bag_without_run_yaml_says_what_it_assumed(monkeypatch, tmp_path):
     bag = fake_bag(monkeypatch, tmp_path / 'plain')
     actions = whole_run_actions(monkeypatch, replay=str(bag))
