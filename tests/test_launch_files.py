@@ -167,7 +167,8 @@ def launch_module(path, monkeypatch):
 
 CONTEXT = {'scenario': 'paper_two_robots', 'strategy': '', 'num_particles': '', 'mode': 'synchronous',
            'seed': '', 'fusion_mode': '', 'replay': '', 'record': 'false', 'bag': '', 'rate_hz': '',
-           'steps': '', 'sync_timeout_s': '', 'startup_timeout_s': '', 'unknown_starts': ''}
+           'steps': '', 'sync_timeout_s': '', 'startup_timeout_s': '',
+           'unknown_starts': ''}
 
 
 def whole_run_actions(monkeypatch, **arguments):

@@ -47,10 +47,12 @@ A failed run's folder holds its logs and a run.yaml saying `status: failed`; the
 command replaces it.
 
 --steps N runs the first N steps; a replay can start later (--start-step, --start-s),
-each robot from its true pose there. --unknown-starts: the robots do not know where they
-start (all, or those named): each maps in its own frame, aligned by the broker. A replayed bag without the run.yaml of a recorded
+each robot from its true pose there. A replayed bag without the run.yaml of a recorded
 run (a plain rosbag2 bag of the input topics) is replayed with the defaults, which the
 runner names.
+
+--unknown-starts: the robots (all, or those named) do not know where they start: each
+maps in its own frame <robot>/map and the broker aligns it from shared landmarks.
 
 --node-prefix (or its short form --netns) runs chosen nodes under a command prefix: in
 another network namespace, as on several hosts (docs/multi_host.md), or pinned to a core.
