@@ -44,8 +44,11 @@ test: setup
 test-fast: setup
 	@$(ENV) $(PYTEST) --fast $(ARGS)
 
+# The core's speed against particle count and map size, then one robot's time, memory and
+# honesty on maps of 24, 1,000 and 10,000 landmarks (docs/big_maps.md).
 bench: setup
 	@$(ENV) python tools/bench_fastslam_core.py $(ARGS)
+	@$(ENV) python tools/bench_big_map.py $(ARGS)
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

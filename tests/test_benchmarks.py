@@ -50,6 +50,17 @@ FUSION_LOOP_LINES = [
       for node in ('bag_recorder', 'landmark_broker', r'robot1\.fastslam', r'robot2\.fastslam',
                    'world_simulator')),
 ]
+BIG_MAP_FIGURES = ''.join(
+    rf' {name}={NUMBER}' for name in (
+        'peak_rss_mb', 'ms_cpu_per_step', 'late_ms_cpu_per_step', 'max_ms_cpu_per_step',
+        'pose_nees', 'pose_in95', 'map_nees', 'map_in95', 'pose_rmse_m', 'map_rmse_m'))
+BIG_MAP_LINES = [
+    *(rf'big_map landmarks={size} mode={mode} window=\d+ steps=\d+ mapped=\d+{BIG_MAP_FIGURES}'
+      for size in (24, 1000) for mode in ('error_model', 'dense', 'particles')),
+    rf'big_map landmarks=10000 mode=error_model window=1024 steps=\d+ mapped=\d+{BIG_MAP_FIGURES}',
+    rf'big_map landmarks=10000 mode=dense skipped: its covariance alone needs {NUMBER} GB',
+    rf'big_map landmarks=10000 mode=particles window=1024 steps=\d+ mapped=\d+{BIG_MAP_FIGURES}',
+]
 RECORDER_LINES = [
     rf'{re.escape(payload)} +published 500 at +{NUMBER}/s: recorded 500 \(0 lost\), '
     rf'wall rate +{NUMBER}/s, CPU rate +({NUMBER}/s|>{NUMBER}/s \(under one clock tick\))'
@@ -63,6 +74,7 @@ BAG_LOAD_LINES = [
 # (arguments besides --quick, the figure lines in order, timeout [s])
 BENCHMARKS = {
     'bench_bag_load.py': ([], BAG_LOAD_LINES, 300),
+    'bench_big_map.py': ([], BIG_MAP_LINES, 300),
     'bench_fastslam_core.py': ([], CORE_LINES, 600),
     'bench_fusion_loop.py': ([], FUSION_LOOP_LINES, 300),
     'bench_recorder.py': (['--domain-id', '{ROS_DOMAIN_ID}'], RECORDER_LINES, 300),

@@ -49,6 +49,9 @@
 
     # --- bad input bounds: inputs beyond them are rejected, counted in status and logged ---
     max_landmarks: 1024                  # map capacity
+    # Landmarks the error model keeps jointly with the pose; beyond, the least recently observed
+    # keep their own covariance and their correlation with the pose only (docs/big_maps.md).
+    error_model_window: 1024
     max_landmark_id: 65535               # larger observed or fused ids are rejected (the broker's bound)
     max_observation_range_m: 10.0        # farther observations are rejected
     max_step_distance_m: 1.0             # largest |d| of one control

@@ -112,6 +112,10 @@ def _parameter_table(defaults: FastSlamConfig):
             integer_range=(0, 1000000))),
         ('max_landmarks', defaults.max_landmarks,
          descriptor('Map capacity; more landmarks are rejected', integer_range=(1, 1000000))),
+        ('error_model_window', defaults.error_model_window, descriptor(
+            'Landmarks the error model keeps jointly with the pose; beyond, the least recently '
+            'observed keep their own covariance and their correlation with the pose only '
+            '(bounded memory, docs/big_maps.md)', integer_range=(1, 1000000))),
         ('max_landmark_id', defaults.max_landmark_id,
          descriptor('Observed or fused landmark ids above this are rejected',
                     integer_range=(0, 2**63 - 1))),

@@ -18,7 +18,7 @@ NODE_PARAMETER_FIELDS = (
     'num_particles', 'proposal', 'reported_covariance', 'new_landmark_weight', 'resampling',
     'ess_threshold', 'resampler', 'log_weights', 'joseph_form', 'outlier_gate_probability',
     'outlier_gate_recovery', 'fused_landmark_gate_probability', 'fused_map_correlation',
-    'condition_on_fused', 'learn_noise', 'max_landmarks',
+    'condition_on_fused', 'learn_noise', 'max_landmarks', 'error_model_window',
     'max_landmark_id', 'max_observation_range_m', 'max_step_distance_m',
     'max_step_rotation_rad')
 
@@ -137,6 +137,12 @@ class FastSlamConfig:
     max_landmarks : int
         Upper bound on the map size; a new landmark beyond it is rejected (``map_full``).
         Memory: 49 bytes per particle per landmark slot (twice that while resampling).
+    error_model_window : int
+        Landmarks the error model keeps jointly with the pose (``error_model``): beyond,
+        the least recently observed keep their own covariance and their correlation with
+        the pose only, so that memory and cost stay bounded
+        (:mod:`fastslam_robot.core.error_model`, "Big maps"; docs/big_maps.md). Default
+        1024, the default ``max_landmarks``: a map within it is the exact dense model.
     max_landmark_id : int
         Largest accepted landmark id (``landmark_id_out_of_range``); default 65535, the
         landmark broker's bound.
@@ -170,6 +176,7 @@ class FastSlamConfig:
     fused_map_correlation: str = 'independent'
     condition_on_fused: bool = False
     max_landmarks: int = 1024
+    error_model_window: int = 1024
     max_landmark_id: int = 65535
     max_observation_range_m: float = 10.0
     max_step_distance_m: float = 1.0
@@ -238,6 +245,7 @@ class FastSlamConfig:
         """
         _require_int(self, 'num_particles', 1)
         _require_int(self, 'max_landmarks', 1)
+        _require_int(self, 'error_model_window', 1)
         _require_int(self, 'max_landmark_id', 0)
         for name, positive_definite in (('motion_noise', False), ('observation_noise', True)):
             matrix = np.asarray(getattr(self, name), dtype=float)

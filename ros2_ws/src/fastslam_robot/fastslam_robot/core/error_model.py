@@ -33,6 +33,22 @@ does not estimate anything; it follows what the particle filter does to its esti
 * a new landmark ``m = p + Rot(th) z``: ``e_m = J e_x + Rot v`` with
   ``J = [[1, 0, -(m_y - y)], [0, 1, m_x - x]]``.
 
+Big maps: ``P`` is dense, so its memory grows with the square of the map. With a window of
+``W`` landmarks (``FastSlamConfig.error_model_window``) only the ``W`` most recently used
+landmarks are kept in ``P`` jointly with the pose. Beyond it, the least recently used move
+out in groups of at least ``W / 8`` (landmarks used at about the same time: mapped from
+about the same stretch of path): a group ``B`` keeps its own joint covariance ``D_B`` and its
+cross-covariance with the pose ``C_B = Cov(e_x, e_B)``, and its correlation with everything
+else is taken to pass through the pose: ``e_B = C_B^T P_xx^-1 e_x + n_B``, ``n_B``
+independent of the rest. Under that model a change of the pose error
+``e_x' = A_xx e_x + A_xr e_r + w`` moves every ``C_B`` by one 3x3 matrix
+``T = A_xx + A_xr P_rx P_xx^-1`` (composed lazily), ``D_B`` does not change (unobserved
+landmarks' errors do not), and a group one of whose landmarks is used again returns to ``P``
+whole, with the cross-covariances the model implies. Memory and cost per step are then
+bounded by ``W`` whatever the map's size; what the model leaves out is the correlation of
+two groups beyond what they share through the current pose (its cost in honesty:
+docs/big_maps.md). Maps within the window are exactly the dense model.
+
 Information from other robots (fused estimates) is not counted here: its correlation with
 the robot's own estimate is unknown (it contains what the robot sent), so the reported
 covariance stays the robot's own bound, conservative once fusion has made the estimate
@@ -85,11 +101,32 @@ class ErrorModel:
         The known start pose: the error starts at zero.
     capacity : int
         Landmark slots to allocate at first (grown by doubling).
+    window : int or None
+        Landmarks kept jointly in ``P`` (module docstring, "Big maps"); None: all. ``P`` is
+        allocated for the whole window at once (zeroed lazily by the system, so memory
+        grows as the map does), so that no step copies it to grow.
     """
 
-    def __init__(self, initial_pose, capacity=16):
-        self._covariance = np.zeros((POSE_DIMENSION + 2 * capacity,) * 2)
-        self._size = POSE_DIMENSION
+    def __init__(self, initial_pose, capacity=16, window=None):
+        if window is not None and window < 1:
+            raise ValueError(f'window must be >= 1 or None, got {window!r}')
+        self._window = window
+        rows = POSE_DIMENSION + 2 * (capacity if window is None else window)
+        self._covariance = np.zeros((rows, rows))
+        self._size = POSE_DIMENSION  # rows of P in use: the pose, then positions in use
+        self._num_slots = 0
+        self._position = np.zeros(capacity, dtype=np.intp)  # slot -> position in P, -1 outside
+        self._occupant = []  # position -> slot, -1 free
+        self._free = []  # positions freed by landmarks moved outside the window
+        self._last_use = np.zeros(capacity, dtype=np.int64)  # per slot, of self._clock
+        self._clock = 0
+        self._outside_cross = np.zeros((capacity, POSE_DIMENSION, 2))  # C_j, outside slots
+        self._outside_cov = np.zeros((capacity, 2, 2))  # marginal D_j, outside slots
+        self._group_of = np.zeros(capacity, dtype=np.intp)  # outside slot -> its group
+        self._groups = {}  # group -> (its slots, D_B (2K, 2K))
+        self._next_group = 0
+        self._outside_count = 0
+        self._pending = None  # T (3, 3) not yet applied to the outside C_j; None: identity
         self._reference = [float(v) for v in initial_pose]  # pose the motion Jacobians use
         # The controls since the last update compose to F = I + (a, b, 0) e_th^T and a noise
         # covariance Q (6 entries: xx, xy, xth, yy, yth, thth): F of eqs. 1-3 keeps that form.
@@ -104,13 +141,37 @@ class ErrorModel:
     @property
     def num_landmarks(self):
         """int: landmark slots in the state."""
-        return (self._size - POSE_DIMENSION) // 2
+        return self._num_slots
+
+    @property
+    def outside_window(self):
+        """int: landmark slots kept outside the window (module docstring, "Big maps")."""
+        return self._outside_count
 
     @property
     def covariance(self):
-        """numpy.ndarray, shape (3 + 2 M, 3 + 2 M): ``P`` with the pending motion applied (a copy)."""
+        """numpy.ndarray, shape (3 + 2 M, 3 + 2 M): ``P`` in slot order with the pending
+        motion applied (a copy; beyond the window, the model's; its size is the map's square)."""
         self._apply_motion()
-        return self._covariance[:self._size, :self._size].copy()
+        if not self._outside_count and self._size == POSE_DIMENSION + 2 * self._num_slots and \
+                not self._free:
+            return self._covariance[:self._size, :self._size].copy()
+        self._flush()
+        slots = np.arange(self._num_slots)
+        inside = self._position[slots] >= 0
+        order = np.concatenate([_POSE_ROWS, _landmark_rows(slots)])
+        rows = np.concatenate([_POSE_ROWS, self._rows(slots[inside])])
+        result = np.zeros((len(order),) * 2)
+        mapped = np.concatenate([_POSE_ROWS, _landmark_rows(slots[inside])])
+        result[np.ix_(mapped, mapped)] = self._covariance[np.ix_(rows, rows)]
+        outside = slots[~inside]
+        if outside.size:
+            _fill_outside(result, mapped, _landmark_rows(outside), self._outside_cross[outside],
+                          _pose_inverse(result))
+            for members, joint in self._groups.values():
+                rows = _landmark_rows(members)
+                result[rows[:, None], rows] = joint
+        return result
 
     def pose_covariance(self):
         """numpy.ndarray, shape (3, 3): error covariance of the pose [m^2, m rad, rad^2]."""
@@ -120,12 +181,20 @@ class ErrorModel:
     def landmark_covariances(self, slots):
         """numpy.ndarray, shape (K, 2, 2): error covariances [m^2] of landmark ``slots``."""
         self._apply_motion()
-        index = self._rows(slots).reshape(-1, 2)
-        return self._covariance[index[:, :, None], index[:, None, :]]
+        slots = np.asarray(slots, dtype=np.intp)
+        if not self._outside_count:
+            index = self._rows(slots).reshape(-1, 2)
+            return self._covariance[index[:, :, None], index[:, None, :]]
+        result = self._outside_cov[slots]
+        inside = self._position[slots] >= 0
+        index = self._rows(slots[inside]).reshape(-1, 2)
+        result[inside] = self._covariance[index[:, :, None], index[:, None, :]]
+        return result
 
     def observation_blocks(self, slots):
         """``P_xx`` (3, 3), ``P_xj`` (K, 3, 2) and ``P_jj`` (K, 2, 2) of landmark ``slots``."""
         self._apply_motion()
+        self._bring_inside(slots)
         index = self._rows(slots).reshape(-1, 2)
         covariance = self._covariance
         cross = covariance[:POSE_DIMENSION][:, index].transpose(1, 0, 2)
@@ -197,13 +266,15 @@ class ErrorModel:
             ``Q_w = Rot Q Rot^T`` of each observation [m^2].
         """
         self._apply_motion()
+        self._bring_inside(slots)
+        positions = self._position[slots].tolist()
         x, y = float(pose[0]), float(pose[1])
         (c00, c01, c02), (_, c11, c12), (_, _, c22) = pose_spread.tolist()
         spread = [c00, c01, c02, c11, c12, c22]
         updated = {}  # slot -> C_m after an earlier observation of this update
-        for slot, mean, landmark_spread, noise in zip(
-                slots.tolist(), landmark_means.tolist(), landmark_spreads.reshape(-1, 4).tolist(),
-                world_noise.reshape(-1, 4).tolist()):
+        for slot, position, mean, landmark_spread, noise in zip(
+                slots.tolist(), positions, landmark_means.tolist(),
+                landmark_spreads.reshape(-1, 4).tolist(), world_noise.reshape(-1, 4).tolist()):
             cm = updated.get(slot, (landmark_spread[0], landmark_spread[1], landmark_spread[3]))
             step = _observation_transform(mean[1] - y, x - mean[0], spread, cm,
                                           (noise[0], noise[1], noise[3]))
@@ -211,7 +282,8 @@ class ErrorModel:
                 self.skipped_observations += 1
                 continue
             transform, added, spread, updated[slot] = step
-            rows = np.array([0, 1, 2, POSE_DIMENSION + 2 * slot, POSE_DIMENSION + 2 * slot + 1])
+            rows = np.array([0, 1, 2, POSE_DIMENSION + 2 * position,
+                             POSE_DIMENSION + 2 * position + 1])
             self._transform(rows, np.array(transform), np.array(added))
 
     def add_landmarks(self, pose, world_xy, world_noise):
@@ -232,29 +304,26 @@ class ErrorModel:
         jacobian[0::2, 0] = jacobian[1::2, 1] = 1.0
         jacobian[0::2, 2] = -world_xy[:, 1]
         jacobian[1::2, 2] = world_xy[:, 0]
-        self._reserve(self.num_landmarks + count)
-        size, grown = self._size, self._size + 2 * count
-        covariance = self._covariance
+        rows = self._rows_for_new(count)
+        size, covariance = self._size, self._covariance
         cross = jacobian @ covariance[:POSE_DIMENSION, :size]
-        covariance[size:grown, :size] = cross
-        covariance[:size, size:grown] = cross.T
-        covariance[size:grown, size:grown] = symmetrised(
+        covariance[rows, :size] = cross
+        covariance[:size, rows] = cross.T
+        covariance[rows[:, None], rows] = symmetrised(
             cross[:, :POSE_DIMENSION] @ jacobian.T + _block_diagonal(world_noise, count))
-        self._size = grown
 
     def add_landmark_estimate(self, covariance):
         """Append a landmark known only from an external estimate: independent, ``covariance``."""
         self._apply_motion()
-        self._reserve(self.num_landmarks + 1)
-        size = self._size
-        self._covariance[size:size + 2, :size + 2] = 0.0
-        self._covariance[:size + 2, size:size + 2] = 0.0
-        self._covariance[size:size + 2, size:size + 2] = covariance
-        self._size += 2
+        rows = self._rows_for_new(1)
+        self._covariance[rows, :self._size] = 0.0
+        self._covariance[:self._size, rows] = 0.0
+        self._covariance[rows[:, None], rows] = covariance
 
     def replace_landmark(self, slot, covariance):
         """A landmark's estimate replaced by an external one: its error taken as independent."""
         self._apply_motion()
+        self._bring_inside([slot])
         rows = self._rows([slot])
         self._covariance[rows, :self._size] = 0.0
         self._covariance[:self._size, rows] = 0.0
@@ -308,6 +377,7 @@ class ErrorModel:
             out, with their test statistics.
         """
         self._apply_motion()
+        self._bring_inside(slots)
         count = len(slots)
         rows = self._rows(slots)
         column = self._covariance[:self._size, rows]  # P[:, F]
@@ -339,7 +409,8 @@ class ErrorModel:
         solved = np.linalg.solve(system[np.ix_(index, index)], innovation[index])
         if innovation[index] @ solved > _chi_square_quantile(len(index), CORRECTION_GATE_TAIL):
             return Correction(None, kept, refused)
-        return Correction(self._covariance[:self._size, keep_rows] @ solved, kept, refused)
+        return Correction(self._in_slot_order(self._covariance[:self._size, keep_rows] @ solved),
+                          kept, refused)
 
     def measurement_covariance(self, slots, covariances, correlated):
         """``R`` (2L, 2L) of external estimates of landmark ``slots`` with marginal
@@ -385,14 +456,15 @@ class ErrorModel:
         landmarks : numpy.ndarray, shape (K, 2, 2)
         """
         self._apply_motion()
+        self._bring_inside(fused_slots)
         rows = self._rows(fused_slots)
         own_fused = self._covariance[np.ix_(rows, rows)]
         noise = self.measurement_covariance(fused_slots, fused_covariances, correlated)
-        cross = self._covariance[np.ix_(np.concatenate([_POSE_ROWS, self._rows(slots)]), rows)]
+        cross = np.concatenate([self._covariance[np.ix_(_POSE_ROWS, rows)],
+                                self._cross_with(slots, rows)])
         count = len(slots)
-        index = self._rows(slots).reshape(-1, 2)
         pose = self._covariance[:POSE_DIMENSION, :POSE_DIMENSION].copy()
-        landmarks = self._covariance[index[:, :, None], index[:, None, :]]
+        landmarks = self.landmark_covariances(slots)
         best_pose, best_landmarks = pose, landmarks.copy()
         for weight in CI_WEIGHTS:
             solved = np.linalg.solve(own_fused + weight / (1.0 - weight) * noise, cross.T)
@@ -410,8 +482,148 @@ class ErrorModel:
     # -- internals -----------------------------------------------------------------
 
     def _rows(self, slots):
-        first = POSE_DIMENSION + 2 * np.asarray(slots, dtype=np.intp)
-        return np.stack([first, first + 1], axis=-1).ravel()
+        """Rows of ``P`` of landmark ``slots`` inside the window."""
+        return _landmark_rows(self._position[np.asarray(slots, dtype=np.intp)])
+
+    def _rows_for_new(self, count):
+        """Rows of ``P`` for ``count`` new slots, appended to the map (their rows to be set)."""
+        first = self._num_slots
+        needed = first + count
+        if needed > len(self._position):
+            capacity = max(needed, 2 * len(self._position))
+            for name in ('_position', '_last_use', '_outside_cross', '_outside_cov',
+                         '_group_of'):
+                old = getattr(self, name)
+                grown = np.zeros((capacity,) + old.shape[1:], dtype=old.dtype)
+                grown[:first] = old[:first]
+                setattr(self, name, grown)
+        slots = np.arange(first, needed)
+        self._num_slots = needed
+        self._clock += 1
+        self._last_use[slots] = self._clock
+        self._position[slots] = self._positions_for(slots, slots)
+        return self._rows(slots)
+
+    def _positions_for(self, slots, keep):
+        """Positions in ``P`` for ``slots`` (to be filled): free ones first, then new rows at
+        the end; beyond the window the least recently used slots not in ``keep`` move out."""
+        count = len(slots)
+        if self._window is not None:
+            inside = len(self._occupant) - len(self._free)
+            excess = inside + count - self._window
+            if excess > 0:
+                # Out in chunks, so that a long run moves landmarks out every W/8 new ones.
+                self._move_outside(max(excess, self._window // 8), keep)
+        reused = [self._free.pop() for _ in range(min(count, len(self._free)))]
+        appended = count - len(reused)
+        start = len(self._occupant)
+        self._reserve(start + appended)
+        self._occupant.extend([-1] * appended)
+        self._size = POSE_DIMENSION + 2 * len(self._occupant)
+        positions = reused + list(range(start, start + appended))
+        for slot, position in zip(np.asarray(slots).tolist(), positions):
+            self._occupant[position] = slot
+        return np.array(positions, dtype=np.intp)
+
+    def _move_outside(self, count, keep):
+        """Move the ``count`` least recently used slots not in ``keep`` out of the window."""
+        inside = np.flatnonzero(self._position[:self._num_slots] >= 0)
+        inside = inside[~np.isin(inside, keep)]
+        if not inside.size:
+            return
+        moved = inside[np.argsort(self._last_use[inside], kind='stable')[:count]]
+        self._flush()  # the C_j outside are current before new ones join them
+        rows = self._rows(moved)
+        index = rows.reshape(-1, 2)
+        covariance = self._covariance
+        self._outside_cross[moved] = covariance[:POSE_DIMENSION, rows].reshape(
+            POSE_DIMENSION, -1, 2).transpose(1, 0, 2)
+        self._outside_cov[moved] = covariance[index[:, :, None], index[:, None, :]]
+        self._groups[self._next_group] = (moved, covariance[rows[:, None], rows])
+        self._group_of[moved] = self._next_group
+        self._next_group += 1
+        covariance[rows, :self._size] = 0.0
+        covariance[:self._size, rows] = 0.0
+        positions = self._position[moved]
+        for position in positions.tolist():
+            self._occupant[position] = -1
+        self._free.extend(sorted(positions.tolist(), reverse=True))
+        self._position[moved] = -1
+        self._outside_count += len(moved)
+
+    def _bring_inside(self, slots):
+        """Mark ``slots`` used; those outside the window come back into ``P`` with the
+        cross-covariances of the model (module docstring, "Big maps")."""
+        slots = np.asarray(slots, dtype=np.intp)
+        self._clock += 1
+        self._last_use[slots] = self._clock
+        if not self._outside_count:
+            return
+        returning = slots[self._position[slots] < 0]
+        if not returning.size:
+            return
+        self._flush()
+        groups = [self._groups.pop(group) for group in
+                  dict.fromkeys(self._group_of[returning].tolist())]
+        outside = np.concatenate([members for members, _ in groups])
+        self._last_use[outside] = self._clock
+        inside = np.array([slot for slot in self._occupant if slot >= 0], dtype=np.intp)
+        positions = self._positions_for(outside, slots)
+        self._position[outside] = positions
+        self._outside_count -= len(outside)
+        inside = inside[self._position[inside] >= 0]  # some may have moved out to make room
+        known = np.concatenate([_POSE_ROWS, self._rows(inside)])
+        covariance = self._covariance
+        _fill_outside(covariance, known, _landmark_rows(positions), self._outside_cross[outside],
+                      _pose_inverse(covariance))
+        for members, joint in groups:
+            rows = self._rows(members)
+            covariance[rows[:, None], rows] = joint
+
+    def _flush(self):
+        """Apply the pending ``T`` to every outside slot's ``C_j``."""
+        if self._pending is None:
+            return
+        count = self._num_slots
+        self._outside_cross[:count] = np.einsum('ij,kjl->kil', self._pending,
+                                                self._outside_cross[:count])
+        self._pending = None
+
+    def _compose(self, transform):
+        """``T`` of a pose change (3, 3) composed into the pending one, when slots are outside."""
+        self._pending = transform if self._pending is None else transform @ self._pending
+
+    def _cross_with(self, slots, rows):
+        """``P[slots, rows]`` (2K, len(rows)) for landmark ``slots`` inside or outside."""
+        slots = np.asarray(slots, dtype=np.intp)
+        if not self._outside_count:
+            return self._covariance[np.ix_(self._rows(slots), rows)]
+        self._flush()
+        result = np.empty((2 * len(slots), len(rows)))
+        inside = self._position[slots] >= 0
+        result[np.repeat(inside, 2)] = self._covariance[np.ix_(self._rows(slots[inside]), rows)]
+        outside = slots[~inside]
+        through_pose = _pose_inverse(self._covariance) @ self._covariance[:POSE_DIMENSION, rows]
+        result[np.repeat(~inside, 2)] = np.einsum(
+            'kia,ir->kar', self._outside_cross[outside], through_pose).reshape(-1, len(rows))
+        return result
+
+    def _in_slot_order(self, vector):
+        """A vector over the rows of ``P`` (pose, then positions) as (pose, then every slot);
+        an outside slot's entry is ``C_j^T P_xx^-1`` times the pose's (its regression)."""
+        if not self._outside_count and not self._free:
+            return vector
+        self._flush()
+        slots = np.arange(self._num_slots)
+        result = np.empty(POSE_DIMENSION + 2 * len(slots))
+        result[:POSE_DIMENSION] = vector[:POSE_DIMENSION]
+        inside = self._position[slots] >= 0
+        result[_landmark_rows(slots[inside])] = vector[self._rows(slots[inside])]
+        outside = slots[~inside]
+        gain = _pose_inverse(self._covariance) @ vector[:POSE_DIMENSION]
+        result[_landmark_rows(outside)] = np.einsum(
+            'kia,i->ka', self._outside_cross[outside], gain).ravel()
+        return result
 
     def _apply_motion(self):
         """Apply the composed motion since the last update: ``e_x <- F e_x + w``, ``w ~ N(0, Q)``."""
@@ -427,6 +639,8 @@ class ErrorModel:
         row_y[1] += b * row_y[2]
         covariance[0, :size] = covariance[:size, 0] = row_x  # P stays exactly symmetric
         covariance[1, :size] = covariance[:size, 1] = row_y
+        if self._outside_count:
+            self._compose(np.array([[1.0, 0.0, a], [0.0, 1.0, b], [0.0, 0.0, 1.0]]))  # F
         qxx, qxy, qxt, qyy, qyt, qtt = self._process_noise
         covariance[:POSE_DIMENSION, :POSE_DIMENSION] += ((qxx, qxy, qxt), (qxy, qyy, qyt),
                                                          (qxt, qyt, qtt))
@@ -435,27 +649,60 @@ class ErrorModel:
         self._motion_pending = False
 
     def _transform(self, rows, transform, added_noise):
-        """``e_r <- A e_r + w`` on the state rows ``rows``: ``P_r. <- A P_r.``,
+        """``e_r <- A e_r + w`` on the state rows ``rows`` (the pose's first): ``P_r. <- A P_r.``,
         ``P_rr <- A P_rr A^T + Cov(w)``; the other rows are unchanged. Written so that ``P``
         stays exactly symmetric."""
         size, covariance = self._size, self._covariance
+        if self._outside_count:  # T = A_xx + A_xr P_rx P_xx^-1 for the slots outside
+            self._compose(transform[:POSE_DIMENSION, :POSE_DIMENSION]
+                          + transform[:POSE_DIMENSION, POSE_DIMENSION:]
+                          @ covariance[rows[POSE_DIMENSION:], :POSE_DIMENSION]
+                          @ _pose_inverse(covariance))
         top = transform @ covariance[rows, :size]  # (A P)_r.
         block = top[:, rows] @ transform.T + added_noise
         covariance[rows, :size] = top
         covariance[:size, rows] = top.T
         covariance[rows[:, None], rows] = symmetrised(block)
 
-    def _reserve(self, landmarks):
-        needed = POSE_DIMENSION + 2 * landmarks
+    def _reserve(self, positions):
+        needed = POSE_DIMENSION + 2 * positions
         if needed <= self._covariance.shape[0]:
             return
-        capacity = max(needed, POSE_DIMENSION + 2 * (2 * self.num_landmarks))
+        capacity = max(needed, POSE_DIMENSION + 2 * (2 * len(self._occupant)))
         grown = np.zeros((capacity, capacity))
         grown[:self._size, :self._size] = self._covariance[:self._size, :self._size]
         self._covariance = grown
 
 
 _POSE_ROWS = np.arange(POSE_DIMENSION)
+
+
+def _landmark_rows(positions):
+    """State rows ``(x, y)`` of landmark positions, interleaved."""
+    first = POSE_DIMENSION + 2 * np.asarray(positions, dtype=np.intp)
+    return np.stack([first, first + 1], axis=-1).ravel()
+
+
+def _pose_inverse(covariance):
+    """``P_xx^-1`` (pseudo-inverse: ``P_xx`` is zero before the first motion)."""
+    return symmetrised(np.linalg.pinv(covariance[:POSE_DIMENSION, :POSE_DIMENSION],
+                                      rcond=1e-12, hermitian=True))
+
+
+def _fill_outside(covariance, known, rows, cross, pose_inverse):
+    """Set the rows ``rows`` of slots coming (back) into ``covariance`` from their ``C_j``
+    (K, 3, 2): ``Cov(e_x, e_j) = C_j``, with the landmarks of rows ``known`` (the pose's
+    first) and with each other ``C_i^T P_xx^-1 C_j`` (the caller then sets each group's own
+    joint block)."""
+    count = len(cross)
+    pose_cross = cross.transpose(1, 0, 2).reshape(POSE_DIMENSION, 2 * count)
+    covariance[:POSE_DIMENSION, rows] = pose_cross
+    covariance[rows, :POSE_DIMENSION] = pose_cross.T
+    landmark_rows = np.concatenate([known[POSE_DIMENSION:], rows])
+    through_pose = covariance[landmark_rows, :POSE_DIMENSION] @ (pose_inverse @ pose_cross)
+    covariance[landmark_rows[:, None], rows] = through_pose
+    covariance[rows[:, None], landmark_rows] = through_pose.T
+    covariance[rows[:, None], rows] = symmetrised(covariance[rows[:, None], rows])  # exactly
 
 
 def _moved(covariance, a, b, noise):

@@ -111,6 +111,7 @@ class ExternalEstimates:
                 slot = landmarks.slot_for(landmark_id)
                 landmarks.means[:, slot] = mean
                 landmarks.covs[:, slot] = cov
+                landmarks.mark_diverse(slot)
                 if self._error is not None:
                     self._error.add_landmark_estimate(cov)
             elif mode == 'information_update':
@@ -120,6 +121,7 @@ class ExternalEstimates:
             elif mode == 'replace':
                 landmarks.means[:, slot] = mean
                 landmarks.covs[:, slot] = cov
+                landmarks.mark_diverse(slot)
                 if self._error is not None:
                     self._error.replace_landmark(slot, cov)
         return refused
@@ -202,6 +204,7 @@ class ExternalEstimates:
         residual = info_vector - means @ info_matrix.T  # dy - dY mu_k
         landmarks.means[:, slot] = means + np.einsum('nij,nj->ni', covs, residual)
         landmarks.covs[:, slot] = covs
+        landmarks.mark_diverse(slot)
 
 
 def _checked_id(landmark_id):

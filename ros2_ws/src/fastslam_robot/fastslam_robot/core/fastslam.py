@@ -206,7 +206,8 @@ class FastSlam:
         self._weight_values = np.empty(n)
         self._set_uniform_weights()
         self._landmarks = LandmarkSlots(n, config.max_landmarks)
-        self._error = (ErrorModel(self._poses[0], self._landmarks.capacity)
+        self._error = (ErrorModel(self._poses[0], self._landmarks.capacity,
+                                  min(config.error_model_window, config.max_landmarks))
                        if config.reported_covariance == 'error_model' else None)
         self._external = ExternalEstimates(config, self._landmarks, self._error)
         self._moments = None  # (mean, covariance) of the particle poses, until they change
@@ -265,7 +266,8 @@ class FastSlam:
 
     @property
     def landmark_means(self):
-        """numpy.ndarray, shape (N, M, 2): read-only view of the particles' landmark means."""
+        """numpy.ndarray, shape (N, M, 2): read-only view of the particles' landmark means
+        (it follows updates and resampling: copy it to keep it)."""
         return _read_only(self._landmarks.means[:, :self.num_landmarks])
 
     @property
@@ -924,6 +926,7 @@ class FastSlam:
         covs[:, 0, 1] = covs[:, 1, 0] = new_pxy  # both entries: exactly symmetric
         landmarks.means[:, slots] = means.transpose(2, 0, 1)
         landmarks.covs[:, slots] = covs.transpose(3, 0, 1, 2)
+        landmarks.mark_diverse(slots)
         return factor
 
     def _update_error_model(self, prior, slots, noise, mapped, isotropic):
