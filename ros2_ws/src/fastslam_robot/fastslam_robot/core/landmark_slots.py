@@ -2,10 +2,11 @@
 
 Landmark ids map to slots ``0..M-1`` in the order they first appear. Every particle holds
 every slot in use: all particles see a landmark for the first time in the same update, so a
-slot is either new in an update or mapped by all of them. The arrays are allocated for
-``max_landmarks`` slots at once: the system zeroes their pages when first written, so memory
-grows with the map (49 bytes per particle and slot) while no step copies the map to grow it
-(61 ms at 4,096 landmarks and 100 particles, measured when they doubled).
+slot is either new in an update or mapped by all of them. The arrays are allocated and
+written for ``max_landmarks`` slots when the filter is made (49 bytes per particle and slot),
+so that no step pays for them: neither a copy to grow (61 ms at 4,096 landmarks and 100
+particles, measured when they doubled) nor the system's first zeroing of their pages (56 ms
+in the first step at 10,000 slots, measured when they were left to it).
 """
 import numpy as np
 # Moments over more slots than this are taken this many at a time: their temporaries are
@@ -39,8 +40,8 @@ class LandmarkSlots:
     """
 
     def __init__(self, num_particles, capacity):
-        self.means = np.zeros((num_particles, capacity, 2))
-        self.covs = np.zeros((num_particles, capacity, 2, 2))
+        self.means = np.full((num_particles, capacity, 2), 0.0)  # np.full writes every page
+        self.covs = np.full((num_particles, capacity, 2, 2), 0.0)
         self.slot_ids = np.zeros(capacity, dtype=np.int64)
         self.observation_counts = np.zeros(capacity, dtype=np.int64)
         self.slot_of = {}
