@@ -36,6 +36,13 @@ TRANSITIONS = {
 # The state each of TRANSITIONS starts from.
 START_STATES = {'configure': 'unconfigured', 'activate': 'inactive', 'deactivate': 'active',
                 'cleanup': 'inactive'}
+# The state each of TRANSITIONS and 'shutdown' ends in.
+GOAL_STATES = {'configure': 'inactive', 'activate': 'active', 'deactivate': 'inactive',
+               'cleanup': 'unconfigured', 'shutdown': 'finalized'}
+# A request unanswered this long [s] is asked again: a service can answer before its response
+# writer has matched the client, and the answer is then lost (rmw: "failed to send response
+# (timeout): client will not receive response"), seen on a busy machine.
+RESEND_S = 2.0
 # 'shutdown' is a transition of its own from each primary state.
 SHUTDOWNS = {'unconfigured': Transition.TRANSITION_UNCONFIGURED_SHUTDOWN,
              'inactive': Transition.TRANSITION_INACTIVE_SHUTDOWN,
@@ -156,9 +163,8 @@ def change_states(client_node, executor, node_names, transitions, timeout_s=30.0
                                                f'{START_STATES[transition]}',
                                                'unexpected_state')
                     transition_id = TRANSITIONS[transition]
-                response = _call(executor, change, ChangeState.Request(
-                    transition=Transition(id=transition_id)), deadline, name, check)
-                if not response.success:
+                if not _change(executor, change, get, transition, transition_id,
+                               state.current_state.label, deadline, name, check):
                     state = _call(executor, get, GetState.Request(), deadline, name, check)
                     raise TransitionFailed(name, transition, f'{transition} refused in state '
                                            f'{state.current_state.label}')
@@ -168,12 +174,51 @@ def change_states(client_node, executor, node_names, transitions, timeout_s=30.0
 
 
 def _call(executor, client, request, deadline, name, check):
+    """The response to an idempotent request (asked again every RESEND_S until answered)."""
     future = client.call_async(request)
+    resend = time.monotonic() + RESEND_S
     while not future.done():
-        if time.monotonic() > deadline:
+        now = time.monotonic()
+        if now > deadline:
             raise TransitionFailed(name, None, f'no answer from {client.srv_name}',
                                    'no_answer')
+        if now > resend:
+            client.remove_pending_request(future)
+            future = client.call_async(request)
+            resend = now + RESEND_S
         if check is not None:
             check(name)
         executor.spin_once(timeout_sec=0.05)
     return future.result()
+
+
+def _change(executor, change, get, transition, transition_id, start, deadline, name, check):
+    """Whether ``transition`` succeeded from state ``start``. Unanswered for RESEND_S, the
+    node's state says what happened: in its goal state the transition is done, still in
+    ``start`` the request was lost and is sent again, in between it is under way. A refusal
+    in the goal state is the answer to a request sent again after the first went through."""
+    request = ChangeState.Request(transition=Transition(id=transition_id))
+    future = change.call_async(request)
+    resend = time.monotonic() + RESEND_S
+    while not future.done():
+        now = time.monotonic()
+        if now > deadline:
+            raise TransitionFailed(name, transition, f'no answer from {change.srv_name}',
+                                   'no_answer')
+        if now > resend:
+            label = _call(executor, get, GetState.Request(), deadline, name,
+                          check).current_state.label
+            if label == GOAL_STATES[transition]:
+                change.remove_pending_request(future)
+                return True
+            if label == start:
+                change.remove_pending_request(future)
+                future = change.call_async(request)
+            resend = time.monotonic() + RESEND_S
+        if check is not None:
+            check(name)
+        executor.spin_once(timeout_sec=0.05)
+    if future.result().success:
+        return True
+    return _call(executor, get, GetState.Request(), deadline, name,
+                 check).current_state.label == GOAL_STATES[transition]
