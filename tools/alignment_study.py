@@ -48,7 +48,7 @@ PROGRESS = re.compile(r'# (?P<scenario>\S+) seed (?P<seed>\d+): (?P<figures>\{.*
 
 def one_run(job):
     """Per robot, the figures of one scenario and seed (module docstring)."""
-    scenario_name, seed, particles, correlation = job
+    scenario_name, seed, particles, alignment = job
     scenario = offline.as_scenario(scenario_name)
     names = [robot.name for robot in scenario.robots]
     starts = {robot.name: tuple(robot.start_pose.tolist()) for robot in scenario.robots}
@@ -70,7 +70,7 @@ def one_run(job):
 
     known = offline.scenario_run(scenario, seed, particles)
     offline.scenario_run(scenario, seed, particles, unknown_starts=names, observe=observe,
-                         broker_options=dict(alignment=AlignmentConfig(correlation=correlation)))
+                         broker_options=dict(alignment=alignment))
     figures = {}
     for name in names:
         truth = transform_between_poses(starts[fleet], starts[name])
@@ -169,6 +169,10 @@ def main(argv=None):
     parser.add_argument('--particles', type=int, default=100)
     parser.add_argument('--correlation', choices=CORRELATIONS, default='unknown',
                         help='AlignmentConfig.correlation (default %(default)s, the broker\'s)')
+    parser.add_argument('--max-rotation-std-deg', type=float,
+                        default=math.degrees(AlignmentConfig.max_rotation_std_rad),
+                        help='AlignmentConfig.max_rotation_std_rad, in degrees (default '
+                        '%(default).2g)')
     parser.add_argument('--jobs', type=int, default=1, help='runs in parallel (processes)')
     parser.add_argument('--save', metavar='FILE', help='also write every run\'s figures (JSON)')
     parser.add_argument('--load', metavar='FILE', help='tabulate the runs a study printed to '
@@ -184,7 +188,10 @@ def main(argv=None):
         scenarios = list(dict.fromkeys(scenario for scenario, _ in results))
     else:
         scenarios = options.scenarios.split(',')
-        jobs = [(scenario, seed, options.particles, options.correlation)
+        alignment = AlignmentConfig(
+            correlation=options.correlation,
+            max_rotation_std_rad=math.radians(options.max_rotation_std_deg)).validate()
+        jobs = [(scenario, seed, options.particles, alignment)
                 for scenario in scenarios for seed in parse_seeds(options.seeds)]
         with ProcessPoolExecutor(options.jobs) as pool:
             for job, figures in zip(jobs, pool.map(one_run, jobs)):
