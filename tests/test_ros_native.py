@@ -5,7 +5,6 @@ state, not the run's first step."""
 import json
 import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -125,8 +124,9 @@ def test_every_robot_and_the_broker_report_their_health_on_diagnostics(runs):
         assert statuses[-1].level == OK
 
 
-def probe(nodes, name, seconds, *topics, until_file=None):
-    until = ['--until-file', str(until_file)] if until_file else []
+def probe(nodes, name, seconds, *topics, until_file=None, then=0, until_each=False):
+    until = ['--until-file', str(until_file), '--then', str(then)] if until_file else []
+    until += ['--until-each'] if until_each else []
     return nodes.start(name, [sys.executable, str(PROBE), '--seconds', str(seconds), *until,
                               *topics])
 
@@ -156,14 +156,14 @@ def test_a_late_joiner_gets_the_latest_state(nodes, tmp_path):
     (per entry, by reason) in its status and on /diagnostics."""
     scenario = short_scenario(tmp_path)
     run_over = tmp_path / 'run_over'
-    during = probe(nodes, 'during', TIMEOUT_S, '/diagnostics', until_file=run_over)
+    # ... until two more reports of the robots' health after the run is over
+    during = probe(nodes, 'during', TIMEOUT_S, '/diagnostics', until_file=run_over, then=2)
     simulator = start_fleet(nodes, scenario, robot_parameters={
         'robot1': {'max_observation_range_m': 2.0}})  # the sensor sees 4 m
     assert simulator.wait(TIMEOUT_S) == 0, nodes.output(simulator)
-    time.sleep(2.5)  # two more reports of the robots' health
     run_over.touch()
-    late = probe(nodes, 'late', 3, '/fleet/fused_landmarks', '/robot1/landmarks',
-                 '/robot2/landmarks', '/robot1/path')
+    late = probe(nodes, 'late', TIMEOUT_S, '/fleet/fused_landmarks', '/robot1/landmarks',
+                 '/robot2/landmarks', '/robot1/path', until_each=True)
     got = probe_result(nodes, late)
     for topic in ('/fleet/fused_landmarks', '/robot1/landmarks', '/robot2/landmarks'):
         assert [m['step'] for m in got[topic]] == [STEPS - 1], topic
