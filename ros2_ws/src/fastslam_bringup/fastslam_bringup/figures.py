@@ -549,6 +549,102 @@ def plot_pose_errors(series, path, title=None):
     return _save(pose_error_figure(series, title), path)
 
 
+def alignment_figure(series, title=None):
+    """Robots of unknown start: where the broker put each robot's frame and where it truly is
+    (left, in the fleet frame: origin and x axis at the last aligned step, filled, with the
+    2-sigma ellipse of its translation; the truth hollow), and against time the transform's
+    rotation and translation errors beside their 2-sigma bounds (right). None when no robot
+    but the fleet robot was ever aligned.
+
+    Parameters
+    ----------
+    series : fastslam_bringup.evaluation.RunSeries
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure or None
+    """
+    aligned = {name: alignment for name, alignment in sorted(series.alignments.items())
+               if not alignment.fleet and alignment.aligned.any()}
+    if not aligned:
+        return None
+    figure = _new_figure(FIGURE_SIZE_IN)
+    grid = figure.add_gridspec(2, 2, width_ratios=(1.0, 1.2))
+    frames = figure.add_subplot(grid[:, 0])
+    rotation_axes = figure.add_subplot(grid[0, 1])
+    translation_axes = figure.add_subplot(grid[1, 1], sharex=rotation_axes)
+    colours = robot_colours(series.robots)
+    t0, period, _ = _time_axis(series)
+    arrow_m = 0.1 * max(1.0, max(np.hypot(*alignment.true_transform[1:])
+                                 for alignment in aligned.values()))  # the x axes drawn
+    for name, alignment in aligned.items():
+        colour = colours.get(name, 'black')
+        true, mask = alignment.true_transform, alignment.aligned
+        last = np.flatnonzero(mask)[-1]
+        estimate, covariance = alignment.transforms[last], alignment.covariances[last]
+        for transform, face in ((true, 'none'), (estimate, colour)):
+            frames.plot(*transform[1:], marker='o', markersize=6, markerfacecolor=face,
+                        markeredgecolor=colour, linestyle='none')
+            frames.annotate('', xy=transform[1:] + arrow_m * np.array(
+                [np.cos(transform[0]), np.sin(transform[0])]), xytext=transform[1:],
+                arrowprops=dict(arrowstyle='->', color=colour, linewidth=1.0,
+                                linestyle='-' if face != 'none' else '--'))
+        frames.add_patch(_covariance_ellipse(estimate[1:], covariance[1:, 1:], colour))
+        frames.annotate(name, estimate[1:], textcoords='offset points', xytext=(6, 6),
+                        fontsize=LABEL_FONT_PT, color=colour)
+        seconds = alignment.stamps_s[mask] - t0
+        error = alignment.transforms[mask] - true
+        rotation = np.degrees(np.arctan2(np.sin(error[:, 0]), np.cos(error[:, 0])))  # wrapped
+        translation = np.hypot(error[:, 1], error[:, 2])
+        variances = alignment.covariances[mask]
+        rotation_bound = np.degrees(POSE_BOUND_SIGMAS * np.sqrt(np.clip(
+            variances[:, 0, 0], 0.0, None)))
+        translation_bound = POSE_BOUND_SIGMAS * np.sqrt(np.clip(
+            variances[:, 1, 1] + variances[:, 2, 2], 0.0, None))
+        seconds, rotation, rotation_bound, translation, translation_bound = _with_gaps(
+            seconds, rotation, rotation_bound, translation, translation_bound,
+            gap=3.0 * period)
+        rotation_axes.plot(seconds, rotation, color=colour, linewidth=1.0)
+        for sign in (1, -1):
+            rotation_axes.plot(seconds, sign * rotation_bound, color=colour, linewidth=0.9,
+                               linestyle='--')
+        translation_axes.plot(seconds, translation, color=colour, linewidth=1.0)
+        translation_axes.plot(seconds, translation_bound, color=colour, linewidth=0.9,
+                              linestyle='--')
+    fleet = [name for name, alignment in series.alignments.items() if alignment.fleet]
+    frames.plot(0.0, 0.0, marker='+', markersize=10, color='black', linestyle='none')
+    frames.annotate(f'fleet frame ({fleet[0]})' if fleet else 'fleet frame', (0.0, 0.0),
+                    textcoords='offset points', xytext=(6, -10), fontsize=LABEL_FONT_PT)
+    rotation_axes.axhline(0.0, color='black', linewidth=0.5)
+    frames.set_aspect('equal', adjustable='datalim')
+    frames.set_xlabel('x in the fleet frame [m]', fontsize=8)
+    frames.set_ylabel('y in the fleet frame [m]', fontsize=8)
+    rotation_axes.set_ylabel('rotation error [deg]', fontsize=8)
+    translation_axes.set_ylabel('translation error [m]', fontsize=8)
+    translation_axes.set_xlabel('time since the first step [s]', fontsize=8)
+    for axes in (frames, rotation_axes, translation_axes):
+        axes.tick_params(labelsize=7)
+        axes.grid(alpha=0.3)
+    handles = [Line2D([], [], color='gray', marker='o', linestyle='none',
+                      label='frame as aligned (last step)'),
+               Line2D([], [], color='gray', marker='o', markerfacecolor='none',
+                      linestyle='none', label='frame as it truly is'),
+               Line2D([], [], color='gray', linewidth=1.0, label='error'),
+               Line2D([], [], color='gray', linewidth=0.9, linestyle='--',
+                      label=f'its {POSE_BOUND_SIGMAS:g}-sigma bound')]
+    figure.legend(handles=handles, loc='outside lower center', ncols=len(handles), fontsize=8,
+                  frameon=False)
+    _set_title(figure, 'Robot frames aligned by the broker, against the truth', title)
+    return figure
+
+
+def plot_alignment(series, path, title=None):
+    """:func:`alignment_figure` written to ``path``; returns the path, or None (no figure)."""
+    figure = alignment_figure(series, title)
+    return None if figure is None else _save(figure, path)
+
+
 # ------------------------------------------------------------------- curves and grids
 def _draw_curves(axes, curves, bands=True):
     for index, curve in enumerate(curves):
@@ -748,7 +844,8 @@ def plot_shared_landmark_errors(series, path, title=None):
 
 
 def write_run_figures(series, figures_dir, title=None, progress=None):
-    """Write map.png, pose_error.png and shared_landmark_errors*.png into ``figures_dir``.
+    """Write map.png, pose_error.png, shared_landmark_errors*.png and, when robots of unknown
+    start were aligned, alignment.png into ``figures_dir``.
 
     Parameters
     ----------
@@ -774,4 +871,8 @@ def write_run_figures(series, figures_dir, title=None, progress=None):
     say('drawing shared_landmark_errors.png')
     written += plot_shared_landmark_errors(series, figures_dir / 'shared_landmark_errors.png',
                                            title)
+    if any(not alignment.fleet for alignment in series.alignments.values()):
+        say('drawing alignment.png')
+        alignment = plot_alignment(series, figures_dir / 'alignment.png', title)
+        written += [alignment] if alignment is not None else []
     return written

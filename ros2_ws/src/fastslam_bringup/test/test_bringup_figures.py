@@ -4,6 +4,7 @@ far less certain than the others, a 4 m spike in a landmark's error): every path
 end and direction marked, no label over another or over a marker, legends outside the data,
 panels in one grid each scaled to its own data, a spike clipped and marked, titles that fit
 unwrapped, and each robot's error beside its own 2-sigma bound."""
+import dataclasses
 import itertools
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 from matplotlib.text import Text
 
 from fastslam_bringup import figures
-from fastslam_bringup.evaluation import RobotSeries, RunSeries
+from fastslam_bringup.evaluation import AlignmentSeries, RobotSeries, RunSeries
 
 ROBOTS = [f'robot{index}' for index in range(1, 6)]
 STEPS = 300
@@ -190,3 +191,39 @@ def test_a_spike_is_clipped_and_marked_and_the_legend_lists_robots_first(series)
     assert figure.axes[0].get_ylim()[1] == pytest.approx(1.05 * 0.15, rel=0.05)  # its own
     assert [text.get_text() for text in figure.legends[0].get_texts()] == [
         *ROBOTS, 'first common landmark (step 40)']
+
+
+def alignment_series(true, aligned_from, rng, fleet=False):
+    """An AlignmentSeries whose estimates scatter about ``true`` from step ``aligned_from``."""
+    steps = np.arange(STEPS)
+    aligned = steps >= aligned_from
+    transforms = np.full((STEPS, 3), np.nan)
+    transforms[aligned] = true + rng.normal(0, [0.01, 0.05, 0.05], (aligned.sum(), 3))
+    covariances = np.full((STEPS, 3, 3), np.nan)
+    covariances[aligned] = np.diag([1e-4, 4e-3, 4e-3])
+    return AlignmentSeries(steps=steps, stamps_s=steps * 0.2, aligned=aligned,
+                           transforms=transforms, covariances=covariances,
+                           true_transform=np.array(true), fleet=np.array(fleet))
+
+
+def test_the_alignment_figure_shows_each_frame_against_its_truth_and_its_errors(series):
+    rng = np.random.default_rng(5)
+    with_alignments = dataclasses.replace(series, alignments={
+        'robot1': alignment_series((0.0, 0.0, 0.0), 0, rng, fleet=True),
+        'robot2': alignment_series((0.5, 4.0, -2.0), 120, rng),
+        'robot3': alignment_series((-1.0, -3.0, 5.0), STEPS, rng)})  # never aligned
+    figure = figures.alignment_figure(with_alignments, RUN_NAME)
+    frames, rotation, translation = figure.axes
+    true, estimated = [line for line in frames.lines if line.get_marker() == 'o']
+    assert true.get_markerfacecolor() == 'none'  # hollow: where the frame truly is
+    np.testing.assert_allclose(true.get_xydata()[0], (4.0, -2.0))
+    assert np.hypot(*(estimated.get_xydata()[0] - (4.0, -2.0))) < 0.5
+    labels = [text.get_text() for text in frames.texts]
+    assert 'robot2' in labels and 'robot3' not in labels and 'fleet frame (robot1)' in labels
+    for axes in (rotation, translation):  # robot2's error, then its 2-sigma bound(s)
+        error, *bounds = axes.lines[:-1] if axes is rotation else axes.lines
+        times = error.get_xdata()
+        assert times[0] == pytest.approx(120 * 0.2) and len(bounds) in (1, 2)
+        assert np.nanmax(np.abs(error.get_ydata())) < np.nanmin(np.abs(bounds[0].get_ydata())) * 3
+    assert figures.alignment_figure(dataclasses.replace(series, alignments={
+        'robot1': alignment_series((0.0, 0.0, 0.0), 0, rng, fleet=True)})) is None
