@@ -86,7 +86,10 @@ early, the steps that ran evaluated) and ``start_step`` (a replay from a later s
     against the true transform (from the true starts: the robots' first true poses) at the
     last step, if aligned then, ``final_rotation_error_deg``, ``final_translation_error_m``
     and ``final_transform_nees`` (3 dof); over the aligned steps ``transform_nees_mean`` and
-    ``transform_nees_within_95`` (null for the fleet robot, whose frame is the fleet frame).
+    ``transform_nees_within_95``, and the robot's pose in the fleet frame (its own estimate
+    moved by the broker's transform, the transform's covariance added, against the truth
+    there): ``fleet_pose_rmse_m``, ``fleet_pose_nees_mean``, ``fleet_pose_within_95`` (null
+    for the fleet robot, whose frame is the fleet frame).
     A consistent estimator has a mean NEES of the dof (3 or 2) and 95 % within the bound;
     a larger mean means overconfident covariances.
 """
@@ -337,6 +340,9 @@ class AlignmentSeries:
         The truth, from the true origins of its frame and of the fleet frame.
     fleet : numpy.ndarray of bool, shape ()
         Whether its frame is the fleet frame.
+    origin : numpy.ndarray, shape (3,)
+        The true origin ``(x, y, yaw)`` of its frame in the truth's frame (zeros when its
+        frame is the truth's).
     """
 
     steps: np.ndarray
@@ -346,6 +352,7 @@ class AlignmentSeries:
     covariances: np.ndarray
     true_transform: np.ndarray
     fleet: np.ndarray
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 @dataclass(frozen=True)
@@ -577,7 +584,8 @@ class RunRecords:
             aligned=aligned, transforms=transforms, covariances=covariances,
             true_transform=transform_between_poses(self.frames.get(self.fleet_robot, origin),
                                                    self.frames.get(robot, origin)),
-            fleet=np.array(robot == self.fleet_robot))
+            fleet=np.array(robot == self.fleet_robot),
+            origin=np.array(self.frames.get(robot, origin), dtype=np.float64))
 
     def add_truth(self, robot, stamp_ns, pose):
         """A true pose ``(x, y, yaw)``."""
@@ -856,7 +864,33 @@ def _robot_summary(robot, landmark_ids, shared_ids, skipped=0, rejected=None, pa
     }
 
 
-def _alignment_summary(alignment):
+def _fleet_frame_poses(alignment, robot):
+    """The robot's estimated poses and covariances and its true poses in the fleet frame at
+    the aligned steps it has an estimate for: its estimates (evaluated moved into the
+    truth's frame by its frame's true origin) moved back into its own frame, then by the
+    broker's transform; the truth by the true transform."""
+    steps = dict(zip(robot.steps.tolist(), range(len(robot.steps))))
+    rows = [(steps[int(step)], transform, covariance) for step, transform, covariance, aligned
+            in zip(alignment.steps, alignment.transforms, alignment.covariances,
+                   alignment.aligned) if aligned and int(step) in steps]
+    if not rows:
+        return None
+    exact = np.zeros((3, 3))
+    to_own = transform_between_poses(alignment.origin, (0.0, 0.0, 0.0))  # truth -> its frame
+    index = np.array([row for row, _, _ in rows])
+    own, own_covariances = transform_poses(to_own, exact, robot.estimated_poses[index],
+                                           robot.pose_covariances[index])
+    true_own, _ = transform_poses(to_own, exact, robot.true_poses[index],
+                                  np.zeros((len(index), 3, 3)))
+    truth, _ = transform_poses(alignment.true_transform, exact, true_own,
+                               np.zeros((len(index), 3, 3)))
+    moved = [transform_poses(transform, covariance, own[[k]], own_covariances[[k]])
+             for k, (_, transform, covariance) in enumerate(rows)]
+    return (np.concatenate([pose for pose, _ in moved]),
+            np.concatenate([covariance for _, covariance in moved]), truth)
+
+
+def _alignment_summary(alignment, robot):
     """The ``alignment`` entry of a robot's summary (module docstring), None without one."""
     if alignment is None:
         return None
@@ -870,7 +904,8 @@ def _alignment_summary(alignment):
         'aligned_at_end': bool(aligned.size and aligned[-1]),
         'final_rotation_error_deg': None, 'final_translation_error_m': None,
         'final_transform_nees': None, 'transform_nees_mean': None,
-        'transform_nees_within_95': None}
+        'transform_nees_within_95': None, 'fleet_pose_rmse_m': None,
+        'fleet_pose_nees_mean': None, 'fleet_pose_within_95': None}
     if alignment.fleet or first is None:
         return summary
     errors = np.array([transform_error(transform, covariance, alignment.true_transform)
@@ -880,6 +915,15 @@ def _alignment_summary(alignment):
     summary.update(transform_nees_mean=_mean_or_none(transform_nees),
                    transform_nees_within_95=_fraction_within(transform_nees,
                                                              POSE_NEES_BOUND_95))
+    fleet_frame = _fleet_frame_poses(alignment, robot)
+    if fleet_frame is not None:
+        poses, covariances, truth = fleet_frame
+        error = truth - poses
+        error[:, 2] = wrap_angle(error[:, 2])
+        pose_nees = nees(error, covariances)
+        summary.update(fleet_pose_rmse_m=float(np.sqrt(np.mean(np.sum(error[:, :2] ** 2, 1)))),
+                       fleet_pose_nees_mean=_mean_or_none(pose_nees),
+                       fleet_pose_within_95=_fraction_within(pose_nees, POSE_NEES_BOUND_95))
     if summary['aligned_at_end']:
         summary.update(final_rotation_error_deg=math.degrees(errors[-1, 0]),
                        final_translation_error_m=float(errors[-1, 1]),
@@ -911,7 +955,8 @@ def summarize(series, metadata=None, bag_path=None):
                                    series.reported_particles.get(name))
               for name, robot in series.robots.items()}
     for name, robot in robots.items():
-        robot['alignment'] = _alignment_summary(series.alignments.get(name))
+        robot['alignment'] = _alignment_summary(series.alignments.get(name),
+                                                series.robots[name])
     steps_evaluated = max(robot['pose_steps'] for robot in robots.values())
     final_steps = [robot['final_step'] for robot in robots.values()
                    if robot['final_step'] is not None]

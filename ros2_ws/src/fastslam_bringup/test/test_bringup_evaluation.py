@@ -356,3 +356,42 @@ def test_evaluation_interpolates_ground_truth_between_samples():
     assert yaw == pytest.approx(math.pi - 0.05)
     # 25 s lies in a 10 s gap (> MAX_TRUTH_GAP_S); 31 s and 9 s lie outside the samples
     assert set(poses) == {10 * ns, quarter}
+
+
+def test_fleet_frame_pose_errors_after_alignment_are_the_estimates_moved_by_the_transform():
+    """A robot whose frame starts at ``origin`` in the world, aligned exactly (the broker's
+    transform the true one, with no uncertainty) from step 40: its fleet-frame position
+    errors are its world-frame errors over those steps (rigid motions keep distances); a
+    transform off by 0.3 m along x adds that error."""
+    steps = np.arange(100)
+    rng = np.random.default_rng(2)
+    truth = np.column_stack([np.cos(steps / 20), np.sin(steps / 20), steps / 20 + np.pi / 2])
+    estimates = truth + rng.normal(0, [0.05, 0.05, 0.01], truth.shape)
+    covariances = np.repeat(np.diag([0.0025, 0.0025, 1e-4])[None], len(steps), axis=0)
+    robot = evaluation.RobotSeries(
+        true_path=truth, steps=steps, stamps_s=steps * 0.1, true_poses=truth,
+        estimated_poses=estimates, pose_covariances=covariances, map_steps=steps,
+        landmark_errors_m=np.zeros((100, 0)), landmark_nees=np.zeros((100, 0)),
+        final_landmark_ids=np.zeros(0, dtype=np.int64), final_landmark_means=np.zeros((0, 2)),
+        final_landmark_covariances=np.zeros((0, 2, 2)),
+        observed_landmark_ids=np.zeros(0, dtype=np.int64),
+        first_observed_steps=np.zeros(0, dtype=np.int64))
+    origin = np.array([2.0, -1.0, 0.7])
+    true_transform = evaluation.transform_between_poses((0.5, 0.5, -0.3), origin)
+
+    def alignment(offset):
+        aligned = steps >= 40
+        transforms = np.where(aligned[:, None], true_transform + (0.0, offset, 0.0), np.nan)
+        return evaluation.AlignmentSeries(
+            steps=steps, stamps_s=steps * 0.1, aligned=aligned, transforms=transforms,
+            covariances=np.where(aligned[:, None, None], np.eye(3) * 1e-12, np.nan),
+            true_transform=true_transform, fleet=np.array(False), origin=origin)
+
+    exact = evaluation._alignment_summary(alignment(0.0), robot)
+    world_rmse = np.sqrt(np.mean(np.sum((estimates - truth)[40:, :2] ** 2, axis=1)))
+    assert exact['fleet_pose_rmse_m'] == pytest.approx(world_rmse, rel=1e-9)
+    assert exact['first_aligned_step'] == 40 and exact['steps_aligned'] == 60
+    assert 1.0 < exact['fleet_pose_nees_mean'] < 6.0  # the robot's own covariance, honest
+    shifted = evaluation._alignment_summary(alignment(0.3), robot)
+    assert shifted['fleet_pose_rmse_m'] > 0.25
+    assert shifted['fleet_pose_within_95'] < 0.1  # the transform says it is exact
