@@ -228,19 +228,27 @@ def _scenario_steps(scenario, world):
         yield inputs
 
 
+ALL_ROBOTS = 'all'  # mrclam_run's unknown_starts: every robot of the run
+
+
 def mrclam_run(dataset_dir, seed=0, particles=100, strategy=BrokerConfig.strategy,
-               config_path=None, robots=None, overrides=None, broker_options=None):
+               config_path=None, robots=None, overrides=None, broker_options=None,
+               unknown_starts=(), duration_s=None, observe=None):
     """A synchronous replay of an MRCLAM dataset as its import and ``--replay`` would run.
 
     The conversion and every robot's node parameters come from ``config_path`` (default:
-    fastslam_mrclam's config/mrclam.yaml), as ``import_mrclam`` writes them.
+    fastslam_mrclam's config/mrclam.yaml), as ``import_mrclam`` writes them;
+    ``duration_s`` as its ``--duration-s``. ``unknown_starts``: names of robots not told
+    their start (the first ground-truth pose, which the evaluation still uses), as
+    :func:`run_pipeline`, or ``ALL_ROBOTS``.
     """
     from fastslam_mrclam import import_mrclam, mrclam
     config_path = config_path or import_mrclam.default_config_path()
     config = import_mrclam.load_config(config_path)
     dataset = mrclam.load_dataset(dataset_dir, mrclam.parse_robot_selection(robots)
                                   if robots else None)
-    conversion = mrclam.convert(dataset, import_mrclam.conversion_options(config, config_path))
+    conversion = mrclam.convert(dataset, import_mrclam.conversion_options(
+        config, config_path, duration_s=duration_s))
     parameters = import_mrclam.robot_parameters(config, list(conversion.robots))
     setups = {}
     for index, (name, robot) in enumerate(conversion.robots.items()):
@@ -249,9 +257,16 @@ def mrclam_run(dataset_dir, seed=0, particles=100, strategy=BrokerConfig.strateg
                                             **(overrides or {})).validate()
         setups[name] = (filter_config, robot_filter_seed(seed, index),
                         (robot.odometry_ns[0] * 1e-9, tuple(robot.odometry_poses[0])))
+    if unknown_starts == ALL_ROBOTS:
+        unknown_starts = tuple(setups)
+    if not set(unknown_starts) <= setups.keys():
+        raise ValueError(f'unknown_starts names robots not in the run: '
+                         f'{sorted(set(unknown_starts) - setups.keys())}')
     return run_pipeline(setups, _mrclam_steps(conversion),
                         (conversion.landmark_ids, conversion.landmark_positions), strategy,
-                        broker_options)
+                        broker_options, unknown_starts={
+                            name: setups[name][2][1] for name in unknown_starts},
+                        observe=observe)
 
 
 def _mrclam_steps(conversion):
@@ -319,6 +334,8 @@ def main(argv=None):
     parser.add_argument('--config', help='with --mrclam: the mrclam.yaml to convert and run '
                         'with (default: the package\'s)')
     parser.add_argument('--robots', help='with --mrclam: robots to run, e.g. 1,3 (default all)')
+    parser.add_argument('--duration-s', type=float,
+                        help='with --mrclam: the first this many seconds (as import_mrclam\'s)')
     parser.add_argument('--unknown-starts', action='store_true',
                         help='no robot knows its start: each maps in its own frame and the '
                         'broker aligns them (the evaluation knows the true starts)')
@@ -326,8 +343,8 @@ def main(argv=None):
                         help='also print the pose figures of steps < K and >= K (part=before, '
                         'part=after; the landmark figures stay those of the final map)')
     options = parser.parse_args(argv)
-    if options.mrclam and options.unknown_starts:
-        parser.error('--unknown-starts is for simulated scenarios')
+    if options.duration_s is not None and not options.mrclam:
+        parser.error('--duration-s is for --mrclam')
     overrides = dict(REPORT_ALGORITHM if options.algorithm == 'report' else {},
                      **dict(options.set))
     parts = {'whole': (0, None)}
@@ -338,7 +355,9 @@ def main(argv=None):
         started = time.perf_counter()
         if options.mrclam:
             series = mrclam_run(options.mrclam, seed, options.particles, options.fusion,
-                                options.config, options.robots, overrides=overrides)
+                                options.config, options.robots, overrides=overrides,
+                                unknown_starts=ALL_ROBOTS if options.unknown_starts else (),
+                                duration_s=options.duration_s)
         else:
             scenario = as_scenario(options.scenario)
             unknown = [robot.name for robot in scenario.robots] if options.unknown_starts else ()
