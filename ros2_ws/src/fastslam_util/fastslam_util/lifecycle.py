@@ -173,19 +173,28 @@ def change_states(client_node, executor, node_names, transitions, timeout_s=30.0
             client_node.destroy_client(get)
 
 
-def _call(executor, client, request, deadline, name, check):
-    """The response to an idempotent request (asked again every RESEND_S until answered)."""
+def _call(executor, client, request, deadline, name, check, transition=None,
+          unanswered=None):
+    """The response to ``request``, waited for until ``deadline``. Unanswered for RESEND_S,
+    ``unanswered(future)`` says what to do: ``(future, None)`` waits on that future (by
+    default the request asked again, for one that is idempotent), ``(None, result)``
+    returns ``result`` at once."""
     future = client.call_async(request)
     resend = time.monotonic() + RESEND_S
     while not future.done():
         now = time.monotonic()
         if now > deadline:
-            raise TransitionFailed(name, None, f'no answer from {client.srv_name}',
+            raise TransitionFailed(name, transition, f'no answer from {client.srv_name}',
                                    'no_answer')
         if now > resend:
-            client.remove_pending_request(future)
-            future = client.call_async(request)
-            resend = now + RESEND_S
+            if unanswered is None:
+                client.remove_pending_request(future)
+                future, result = client.call_async(request), None
+            else:
+                future, result = unanswered(future)
+            if future is None:
+                return result
+            resend = time.monotonic() + RESEND_S
         if check is not None:
             check(name)
         executor.spin_once(timeout_sec=0.05)
@@ -198,27 +207,22 @@ def _change(executor, change, get, transition, transition_id, start, deadline, n
     ``start`` the request was lost and is sent again, in between it is under way. A refusal
     in the goal state is the answer to a request sent again after the first went through."""
     request = ChangeState.Request(transition=Transition(id=transition_id))
-    future = change.call_async(request)
-    resend = time.monotonic() + RESEND_S
-    while not future.done():
-        now = time.monotonic()
-        if now > deadline:
-            raise TransitionFailed(name, transition, f'no answer from {change.srv_name}',
-                                   'no_answer')
-        if now > resend:
-            label = _call(executor, get, GetState.Request(), deadline, name,
-                          check).current_state.label
-            if label == GOAL_STATES[transition]:
-                change.remove_pending_request(future)
-                return True
-            if label == start:
-                change.remove_pending_request(future)
-                future = change.call_async(request)
-            resend = time.monotonic() + RESEND_S
-        if check is not None:
-            check(name)
-        executor.spin_once(timeout_sec=0.05)
-    if future.result().success:
+
+    def state():
+        return _call(executor, get, GetState.Request(), deadline, name,
+                     check).current_state.label
+
+    def unanswered(future):
+        label = state()
+        if label == GOAL_STATES[transition]:
+            change.remove_pending_request(future)
+            return None, True
+        if label == start:
+            change.remove_pending_request(future)
+            return change.call_async(request), None
+        return future, None
+
+    answer = _call(executor, change, request, deadline, name, check, transition, unanswered)
+    if answer is True:  # done unanswered
         return True
-    return _call(executor, get, GetState.Request(), deadline, name,
-                 check).current_state.label == GOAL_STATES[transition]
+    return answer.success or state() == GOAL_STATES[transition]
