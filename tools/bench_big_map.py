@@ -24,6 +24,7 @@ final map (in 95 %: inside the chi-square bound). ``--quick`` runs the first 150
 each size (a check that it runs). The source trees are put first on ``sys.path``.
 """
 import argparse
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -92,9 +93,14 @@ def lawnmower_scenario(landmarks, seed=1):
 def one_run(landmarks, mode, steps=None, window=None):
     """Figures of one run (module docstring) as a dict."""
     scenario = lawnmower_scenario(landmarks)
+    if steps is not None and steps < scenario.steps:  # only the steps run are simulated
+        robot = scenario.robots[0]
+        scenario = dataclasses.replace(
+            scenario, steps=steps,
+            robots=(dataclasses.replace(robot, controls=robot.controls[:steps]),))
     run = simulate(scenario)
-    controls = run.controls['robot1'][:steps]
-    observations = run.observations['robot1'][:steps]
+    controls = run.controls['robot1']
+    observations = run.observations['robot1']
     truth = run.true_poses['robot1']
     fields = dict(num_particles=PARTICLES, max_landmarks=landmarks,
                   motion_noise=tuple(map(tuple, scenario.motion_noise)),
