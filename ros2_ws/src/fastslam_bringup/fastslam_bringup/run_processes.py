@@ -92,7 +92,7 @@ def execute(plan, out, stop, timeout_s, domain):
     parameters = {node.name: node.parameters for node in nodes}
     feeder = nodes[-1].executable
     started = time.monotonic()
-    feeder_code = recorder_code = None
+    feeder_code = recorder_code = bring_up_s = None
     interrupted = None
     logs = work / 'logs'
     try:
@@ -116,6 +116,7 @@ def execute(plan, out, stop, timeout_s, domain):
         # subscriptions, which configure makes, and inputs that reach an inactive node are lost.
         interrupted = bring_up(launcher, watch, [node for node in nodes if node.managed], stop,
                                out, plan.options.startup_timeout_s, started, timeout_s)
+        bring_up_s = time.monotonic() - started
         if interrupted:
             say(f'{interrupted}: stopping before the {feeder} starts')
         else:
@@ -160,7 +161,8 @@ def execute(plan, out, stop, timeout_s, domain):
     window = timing.pop('stepping_window_monotonic_s', None)
     stepping_cpu = {name: launcher.cpu_seconds_between(name, *window) for name in
                     launcher.processes} if window else {}
-    return {'wall_s': time.monotonic() - started, 'parameters': parameters,
+    return {'wall_s': time.monotonic() - started, 'bring_up_s': bring_up_s,
+            'parameters': parameters,
             'peak_memory_mb': {name: round(kb / 1024, 1)
                                for name, kb in launcher.peak_memory_kb.items()},
             'stepping_cpu_s': {name: round(cpu_s, 3) for name, cpu_s in stepping_cpu.items()

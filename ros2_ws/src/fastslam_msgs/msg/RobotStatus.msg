@@ -14,7 +14,10 @@ uint64 fused_estimates_applied     # landmark estimates from the broker applied 
 uint64 degenerate_weight_recoveries  # times all weights underflowed and were reset to uniform
 uint64 broker_wait_timeouts        # steps that went on without fused estimates (broker silent)
 float64 fusion_round_trip_ms       # wall time from sending this step's estimates to applying the
-                                   # broker's answer; 0 when the step did not wait for the broker
+                                   # broker's answer; 0 when the step did not wait for the broker.
+                                   # Free-running (no step waits): the longest such time of the
+                                   # steps answered since the previous status (a fused map of a
+                                   # step answers it and those before), 0 if none
 float64 observation_noise_factor   # factor on every observation's covariance in use (1: as told;
                                    # learned from re-sighted landmarks with learn_noise)
 float64 motion_noise_factor        # factor on the motion noise R(u) in use (likewise)

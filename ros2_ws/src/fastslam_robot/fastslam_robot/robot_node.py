@@ -61,6 +61,7 @@ FUSED_TOPIC = '/fleet/fused_landmarks'
 # A robot whose start is unknown gets the fused map in its own frame, on a topic of its own.
 OWN_FUSED_TOPIC = 'fused_landmarks'
 DEFAULT_MAP_FRAME = 'map'
+UNANSWERED_KEPT = 1000  # free-running: steps whose estimates await a fused map, at most
 # Health (/diagnostics): WARN from this many observation sets waiting for odometry, ERROR
 # from ERROR_STEPS_BEHIND.
 WARN_STEPS_BEHIND = 10
@@ -255,8 +256,12 @@ class FastSlamNode(ManagedNode):
         self.last_result = None
         self.degenerate_recoveries = 0
         self.broker_wait_timeouts = 0
-        self.round_trip_ms = 0.0  # of the last step, see RobotStatus.fusion_round_trip_ms
+        self.round_trip_ms = 0.0  # of the last status, see RobotStatus.fusion_round_trip_ms
         self.estimates_sent_at = None
+        # Free-running: (step, sent at) of the estimates no fused map has answered yet, and
+        # the longest round trip of those answered since the last status.
+        self.unanswered = collections.deque(maxlen=UNANSWERED_KEPT)
+        self.answered_round_trip_ms = 0.0
         self.path = SerialisedPath(self.map_frame, self.path_max_poses)
         # The last message of each per-step output, refilled for the next (conversions).
         self.map_msg = self.estimates_msg = self.particles_msg = self.markers_msg = None
@@ -411,6 +416,10 @@ class FastSlamNode(ManagedNode):
         if not self.loop.apply_fused_map(msg.step, list(conversions.external_estimates(msg))):
             return
         self.broker_silent = False
+        while self.unanswered and self.unanswered[0][0] <= msg.step:
+            _, sent_at = self.unanswered.popleft()
+            self.answered_round_trip_ms = max(self.answered_round_trip_ms,
+                                              1e3 * (time.monotonic() - sent_at))
         if self.awaiting_fused_step is not None and msg.step >= self.awaiting_fused_step:
             self.round_trip_ms = 1e3 * (time.monotonic() - self.estimates_sent_at)
             self.finish_step()
@@ -534,6 +543,8 @@ class FastSlamNode(ManagedNode):
                 (self.robot_id,), self.estimates_msg)
             self.estimates_pub.publish(self.estimates_msg)
             self.estimates_sent_at = time.monotonic()
+            if not self.wait_for_fusion:
+                self.unanswered.append((step, self.estimates_sent_at))
         mean = self.publish_pose(stamp)
         self.path.stamp = (stamp.sec, stamp.nanosec)
         conversions.append_path_pose(self.path, mean, stamp)
@@ -556,6 +567,8 @@ class FastSlamNode(ManagedNode):
 
     def publish_status(self):
         result = self.last_result
+        if self.fusion_enabled and not self.wait_for_fusion:
+            self.round_trip_ms, self.answered_round_trip_ms = self.answered_round_trip_ms, 0.0
         reasons = sorted(self.rejections)
         self.status_pub.publish(RobotStatus(
             header=self.header(self.last_observation_time),

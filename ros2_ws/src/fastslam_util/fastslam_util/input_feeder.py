@@ -24,7 +24,7 @@ from std_msgs.msg import Bool, Header
 from tf2_msgs.msg import TFMessage
 
 from .conversions import seconds_to_stamp
-from .lockstep import Lockstep
+from .lockstep import Lockstep, ReportLags
 from .node import Throttle, run_node, wait_for_acknowledgements
 from .parameters import declare_parameters, descriptor
 from .qos import LATCHED_QOS, reliable_keep_last
@@ -90,8 +90,10 @@ FEEDER_PARAMETERS = [
         'If set, a JSON file written at the end: steps, startup_s (waiting for the nodes), '
         'stepping_s (first step to the robots\' last report), rejected_statuses (count per '
         'reason), skipped_inputs (inputs of the source not sent, per reason: a bag\'s '
-        'observation sets the robots would reject), last_step (the last step index published, '
-        'or null) and interrupted (a stop signal came before the last step)')),
+        'observation sets the robots would reject), report_lag (per robot: steps reported and '
+        'never reported, and the wall time from starting to publish a step to its report [ms]: '
+        'median, 99th percentile, max), last_step (the last step index published, or null) and '
+        'interrupted (a stop signal came before the last step)')),
 ]
 
 
@@ -128,6 +130,7 @@ class InputFeeder(Node):
         self.rejections = collections.Counter()  # statuses not counted, per reason
         self.skipped_inputs = {}  # inputs of the source not sent, per reason (a subclass's)
         self.rejection_log = Throttle()
+        self.report_lags = None  # ReportLags, once the robots are known
 
     def value(self, name):
         return self.get_parameter(name).value
@@ -144,6 +147,7 @@ class InputFeeder(Node):
         self.last_progress_at = self.started_at
         self.lockstep = Lockstep(self.robots, self.value('sync_timeout_s'),
                                  self.value('max_steps_ahead'))
+        self.report_lags = ReportLags(self.robots)
         self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
         self.map_pub = self.create_publisher(LandmarkEstimateArray, '/landmarks/ground_truth',
                                              LATCHED_QOS)
@@ -231,9 +235,11 @@ class InputFeeder(Node):
             self.write_timing()
             self.finish(success=True)
             return
+        started = time.monotonic()
         self.last_step = self.publish_next_step()
         now = time.monotonic()
         self.lockstep.published(self.last_step, now)
+        self.report_lags.published(self.last_step, started)
         self.steps_published += 1
         fraction = self.steps_published / self.total_steps
         if progress_line_due(fraction, self.next_progress,
@@ -278,6 +284,7 @@ class InputFeeder(Node):
                     f'step {msg.step}, last published {self.lockstep.step} '
                     f'({self.rejections.total()} rejected so far)')
             return
+        self.report_lags.reported(name, msg.step, time.monotonic())
         if self.lockstep.reported(name, msg.step):
             self.get_logger().info(f'{name} reports again (step {msg.step}): waiting for it')
         if self.running and self.mode == 'synchronous':
@@ -305,6 +312,7 @@ class InputFeeder(Node):
                   'stepping_window_monotonic_s': [first_step_at, now],
                   'rejected_statuses': dict(sorted(self.rejections.items())),
                   'skipped_inputs': dict(self.skipped_inputs),
+                  'report_lag': self.report_lags.summary() if self.report_lags else {},
                   'last_step': self.last_step, 'interrupted': interrupted}
         self.get_logger().info(
             f'done: {timing["steps"]} steps in {timing["stepping_s"]:.2f} s '

@@ -9,8 +9,13 @@ processes every step, in order. A robot silent for longer than the timeout is de
 unresponsive and no longer waited for, until it reports again. A report that cannot be
 true is rejected: a step not yet published (a forged or stale status would otherwise
 make the publisher skip ahead), or a step below one the robot already reported.
+
+:class:`ReportLags` times, in either mode, each robot's report of each step against the
+step's publication.
 """
 import collections
+
+import numpy as np
 
 
 class Lockstep:
@@ -95,3 +100,45 @@ class Lockstep:
         """Forget the outstanding steps that no responsive robot still owes."""
         while self.outstanding and not self._awaited_for(self.outstanding[0][0]):
             self.outstanding.popleft()
+
+
+class ReportLags:
+    """How long each robot took to report each step: from the step's publication to the
+    first report of it (wall time, as the feeder sees both), and which steps it never
+    reported. A free-running robot more than a period behind is not keeping real time.
+
+    Parameters
+    ----------
+    robots : sequence of str
+    """
+
+    def __init__(self, robots):
+        self.published_at = {}  # step -> publication time [s]
+        self.lags = {robot: [] for robot in robots}  # [s], one per step reported
+        self.last = {robot: None for robot in robots}  # the robot's newest step reported
+
+    def published(self, step, now_s):
+        self.published_at.setdefault(step, now_s)
+
+    def reported(self, robot, step, now_s):
+        """A report counted by :class:`Lockstep`; a repeat or a step never published is not
+        a lag."""
+        if step not in self.published_at or (self.last[robot] is not None
+                                             and step <= self.last[robot]):
+            return
+        self.last[robot] = step
+        self.lags[robot].append(now_s - self.published_at[step])
+
+    def summary(self):
+        """Per robot: ``reported`` (steps), ``unreported`` (steps published, never
+        reported), and the lag's ``median_ms``, ``p99_ms`` and ``max_ms`` (None without a
+        report)."""
+        published = len(self.published_at)
+        result = {}
+        for robot, lags in self.lags.items():
+            ms = 1e3 * np.array(lags)
+            figures = (np.percentile(ms, [50, 99]).tolist() + [ms.max()]) if lags else [None] * 3
+            result[robot] = {'reported': len(lags), 'unreported': published - len(lags),
+                             **{key: None if value is None else round(float(value), 3)
+                                for key, value in zip(('median_ms', 'p99_ms', 'max_ms'), figures)}}
+        return result

@@ -1,6 +1,6 @@
 """Lockstep bookkeeping of the feeders: who a step waits for, and which reports count."""
 import pytest
-from fastslam_util.lockstep import Lockstep
+from fastslam_util.lockstep import Lockstep, ReportLags
 
 
 def test_a_step_waits_for_every_robot_until_the_timeout():
@@ -65,3 +65,20 @@ def test_the_timeout_runs_from_the_oldest_outstanding_step():
 def test_a_window_below_one_is_refused():
     with pytest.raises(ValueError, match='window must be at least 1'):
         Lockstep(['robot1'], timeout_s=1.0, window=0)
+
+
+def test_report_lags_time_each_first_report_and_count_the_steps_never_reported():
+    lags = ReportLags(['robot1', 'robot2'])
+    for step in range(4):
+        lags.published(step, now_s=10.0 + 0.1 * step)
+    for step in range(4):
+        lags.reported('robot1', step, now_s=10.02 + 0.1 * step)
+    lags.reported('robot1', 3, now_s=20.0)  # a repeat is no lag
+    lags.reported('robot2', 9, now_s=20.0)  # nor a step never published
+    lags.reported('robot2', 1, now_s=10.35)  # 250 ms behind, then skipped steps 0, 2, 3
+    summary = lags.summary()
+    assert summary['robot1'] == {'reported': 4, 'unreported': 0, 'median_ms': 20.0,
+                                 'p99_ms': 20.0, 'max_ms': 20.0}
+    assert summary['robot2'] == {'reported': 1, 'unreported': 3, 'median_ms': 250.0,
+                                 'p99_ms': 250.0, 'max_ms': 250.0}
+    assert ReportLags(['robot1']).summary()['robot1']['median_ms'] is None
