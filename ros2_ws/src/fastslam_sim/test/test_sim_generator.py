@@ -3,7 +3,8 @@ import math
 
 import numpy as np
 import pytest
-from fastslam_sim.core.generator import FieldSpec, generate_scenario, scenario_yaml
+from fastslam_sim.core.generator import (FieldSpec, generate_scenario, grid_neighbours,
+                                         scenario_yaml)
 from fastslam_sim.core.scenario import load_scenario
 from fastslam_sim.core.world import simulate
 
@@ -76,3 +77,11 @@ def test_every_loop_closes_stays_in_its_field_and_neighbours_share_landmarks(sha
 def test_a_bad_spec_is_refused_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         generate_scenario(FieldSpec(**{'name': 'bad', 'robots': 2, 'seed': 0, field: value}))
+
+
+def test_grid_neighbours_are_the_cells_side_by_side():
+    # 5 robots on a 3-wide grid: robot1 robot2 robot3 / robot4 robot5
+    assert sorted(grid_neighbours(5)) == [('robot1', 'robot2'), ('robot1', 'robot4'),
+                                          ('robot2', 'robot3'), ('robot2', 'robot5'),
+                                          ('robot4', 'robot5')]
+    assert grid_neighbours(1) == [] and len(grid_neighbours(64)) == 2 * 8 * 7

@@ -115,6 +115,21 @@ def generate_scenario(spec):
         steps=spec.steps, step_period_s=0.1, seed=spec.seed)
 
 
+def grid_neighbours(robots):
+    """Pairs of robot names whose cells touch along a side in :func:`generate_scenario`'s
+    grid of ``robots`` cells (robot ``i + 1`` in row ``i // columns``): the robots whose
+    loops reach into each other's sight."""
+    columns = math.ceil(math.sqrt(robots))
+    pairs = []
+    for index in range(robots):
+        row, column = divmod(index, columns)
+        if column + 1 < columns and index + 1 < robots:
+            pairs.append((f'robot{index + 1}', f'robot{index + 2}'))
+        if index + columns < robots:
+            pairs.append((f'robot{index + 1}', f'robot{index + columns + 1}'))
+    return pairs
+
+
 def _landmarks(rng, field, spec):
     """Landmark ids (from 1) and positions: rejection sampling with the minimum spacing."""
     area = (field.x_max - field.x_min) * (field.y_max - field.y_min)
