@@ -151,11 +151,12 @@ def filter_ms_per_step(scenario_name, particles):
     return 1e3 * float(np.median(times))
 
 
-def run_scenario(scenario, args, out, env, steps=None):
-    """A recorded run of the scenario (its first ``steps`` only, if given): its run.yaml."""
-    subprocess.run([executable('fastslam_bringup', 'run_scenario'), '--scenario', scenario,
+def run_scenario(scenario, args, out, env, steps=None, extra=()):
+    """A recorded run of the scenario (its first ``steps`` only, if given; ``extra``
+    run_scenario arguments): its run.yaml."""
+    subprocess.run([executable('fastslam_bringup', 'run_scenario'), '--scenario', str(scenario),
                     '--particles', str(args.particles), '--fusion', args.fusion,
-                    *(['--steps', str(steps)] if steps else []),
+                    *(['--steps', str(steps)] if steps else []), *extra,
                     '--out', str(out), '--overwrite', '--no-evaluate'], env=env, check=True,
                    stdout=subprocess.DEVNULL)
     return yaml.safe_load((out / 'run.yaml').read_text())

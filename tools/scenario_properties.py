@@ -63,7 +63,8 @@ def fleet_line(robots, field_seed, steps):
     covered = len(set().union(*seen.values()))
     counts = (f'{min(shared)}-{int(np.median(shared))}-{max(shared)}' if shared else 'none')
     return (f'fleet robots={robots} field_seed={field_seed} steps={steps or scenario.steps} '
-            f'landmarks={len(scenario.landmark_ids)} covered={covered} neighbour_pairs={len(pairs)} '
+            f'landmarks={len(scenario.landmark_ids)} covered={covered} '
+            f'neighbour_pairs={len(pairs)} '
             f'sharing={sum(n > 0 for n in shared)}/{len(pairs)} '
             f'shared_per_neighbour_pair={counts} '
             f'first_common_landmark_step={min(common) if common else None} '

@@ -91,9 +91,10 @@ FEEDER_PARAMETERS = [
         'stepping_s (first step to the robots\' last report), rejected_statuses (count per '
         'reason), skipped_inputs (inputs of the source not sent, per reason: a bag\'s '
         'observation sets the robots would reject), report_lag (per robot: steps reported and '
-        'never reported, and the wall time from starting to publish a step to its report [ms]: '
-        'median, 99th percentile, max), last_step (the last step index published, or null) and '
-        'interrupted (a stop signal came before the last step)')),
+        'never reported, the wall time from starting to publish a step to its report [ms] after '
+        'the first 10 steps: median, 99th percentile, max, and the longest in those 10), '
+        'last_step (the last step index published, or null) and interrupted (a stop signal '
+        'came before the last step)')),
 ]
 
 

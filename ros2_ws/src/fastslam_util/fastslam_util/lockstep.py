@@ -17,6 +17,7 @@ import collections
 
 import numpy as np
 
+WARM_UP_STEPS = 10  # the first steps of a run, whose report lags are summed up apart
 
 class Lockstep:
     """Bookkeeping of the robots' reported steps against the steps published.
@@ -106,19 +107,23 @@ class ReportLags:
     """How long each robot took to report each step: from the step's publication to the
     first report of it (wall time, as the feeder sees both), and which steps it never
     reported. A free-running robot more than a period behind is not keeping real time.
+    The first ``warm_up_steps`` steps published carry the start's one-off costs (first
+    calls, first samples on each topic): they are summed up apart.
 
     Parameters
     ----------
     robots : sequence of str
+    warm_up_steps : int
     """
 
-    def __init__(self, robots):
-        self.published_at = {}  # step -> publication time [s]
-        self.lags = {robot: [] for robot in robots}  # [s], one per step reported
+    def __init__(self, robots, warm_up_steps=WARM_UP_STEPS):
+        self.warm_up_steps = warm_up_steps
+        self.published_at = {}  # step -> (how many were published before, time [s])
+        self.lags = {robot: [] for robot in robots}  # [(warm-up step?, lag [s])], per report
         self.last = {robot: None for robot in robots}  # the robot's newest step reported
 
     def published(self, step, now_s):
-        self.published_at.setdefault(step, now_s)
+        self.published_at.setdefault(step, (len(self.published_at), now_s))
 
     def reported(self, robot, step, now_s):
         """A report counted by :class:`Lockstep`; a repeat or a step never published is not
@@ -127,18 +132,22 @@ class ReportLags:
                                              and step <= self.last[robot]):
             return
         self.last[robot] = step
-        self.lags[robot].append(now_s - self.published_at[step])
+        index, published_s = self.published_at[step]
+        self.lags[robot].append((index < self.warm_up_steps, now_s - published_s))
 
     def summary(self):
         """Per robot: ``reported`` (steps), ``unreported`` (steps published, never
-        reported), and the lag's ``median_ms``, ``p99_ms`` and ``max_ms`` (None without a
-        report)."""
+        reported), the lag's ``median_ms``, ``p99_ms`` and ``max_ms`` after the warm-up
+        (None without such a report), and ``warm_up_max_ms``, the longest in the warm-up."""
         published = len(self.published_at)
         result = {}
         for robot, lags in self.lags.items():
-            ms = 1e3 * np.array(lags)
-            figures = (np.percentile(ms, [50, 99]).tolist() + [ms.max()]) if lags else [None] * 3
+            ms = 1e3 * np.array([lag for warm_up, lag in lags if not warm_up])
+            warm_up = [1e3 * lag for warm_up, lag in lags if warm_up]
+            figures = np.percentile(ms, [50, 99]).tolist() + [ms.max()] if ms.size else [None] * 3
+            figures.append(max(warm_up) if warm_up else None)
             result[robot] = {'reported': len(lags), 'unreported': published - len(lags),
                              **{key: None if value is None else round(float(value), 3)
-                                for key, value in zip(('median_ms', 'p99_ms', 'max_ms'), figures)}}
+                                for key, value in zip(('median_ms', 'p99_ms', 'max_ms',
+                                                       'warm_up_max_ms'), figures)}}
         return result

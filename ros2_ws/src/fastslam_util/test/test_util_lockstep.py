@@ -68,17 +68,18 @@ def test_a_window_below_one_is_refused():
 
 
 def test_report_lags_time_each_first_report_and_count_the_steps_never_reported():
-    lags = ReportLags(['robot1', 'robot2'])
-    for step in range(4):
+    lags = ReportLags(['robot1', 'robot2'], warm_up_steps=1)
+    for step in range(5):
         lags.published(step, now_s=10.0 + 0.1 * step)
-    for step in range(4):
+    lags.reported('robot1', 0, now_s=10.3)  # the warm-up: apart
+    for step in range(1, 5):
         lags.reported('robot1', step, now_s=10.02 + 0.1 * step)
     lags.reported('robot1', 3, now_s=20.0)  # a repeat is no lag
     lags.reported('robot2', 9, now_s=20.0)  # nor a step never published
-    lags.reported('robot2', 1, now_s=10.35)  # 250 ms behind, then skipped steps 0, 2, 3
+    lags.reported('robot2', 1, now_s=10.35)  # 250 ms behind, then skipped steps 0, 2, 3, 4
     summary = lags.summary()
-    assert summary['robot1'] == {'reported': 4, 'unreported': 0, 'median_ms': 20.0,
-                                 'p99_ms': 20.0, 'max_ms': 20.0}
-    assert summary['robot2'] == {'reported': 1, 'unreported': 3, 'median_ms': 250.0,
-                                 'p99_ms': 250.0, 'max_ms': 250.0}
+    assert summary['robot1'] == {'reported': 5, 'unreported': 0, 'median_ms': 20.0,
+                                 'p99_ms': 20.0, 'max_ms': 20.0, 'warm_up_max_ms': 300.0}
+    assert summary['robot2'] == {'reported': 1, 'unreported': 4, 'median_ms': 250.0,
+                                 'p99_ms': 250.0, 'max_ms': 250.0, 'warm_up_max_ms': None}
     assert ReportLags(['robot1']).summary()['robot1']['median_ms'] is None
