@@ -71,11 +71,26 @@ BAG_LOAD_LINES = [
     rf'{NUMBER} s \({NUMBER} MB/s\)',
     rf'bench_bag_load: read back {NUMBER} MB of messages in {NUMBER} s \({NUMBER} MB/s of the bag\)',
 ]
+FLEET_LINES = [
+    # nothing lost in a free-running run (reliable QoS, deep queues): asserted; real time not
+    rf'fleet robots=2 particles=20 steps=30 rate_hz=10 real_time=(yes|no) fails=[a-z_,]+ '
+    rf'stepping_s={NUMBER} behind_s={NUMBER} lag_ms_p99={NUMBER} lag_ms_max={NUMBER} '
+    rf'warm_up_lag_ms_max={NUMBER} round_trip_ms_median={NUMBER} round_trip_ms_p99={NUMBER} '
+    rf'dropped=0 rejected=0 fused_landmarks=\d+ bring_up_s={NUMBER} startup_s={NUMBER} '
+    rf'load_average={NUMBER}-{NUMBER}',
+    rf'fleet_cpu robots=2 robots_total={NUMBER} per_robot={NUMBER} per_robot_max={NUMBER} '
+    rf'landmark_broker={NUMBER} feeder={NUMBER} recorder={NUMBER} total={NUMBER} cores=\d+',
+    rf'fleet_memory robots=2 per_robot_max={NUMBER} robots_total={NUMBER} '
+    rf'landmark_broker={NUMBER} feeder={NUMBER} recorder={NUMBER}',
+    rf'fleet_largest_real_time robots=(0|2) sizes=2 rate_hz=10 particles=20 steps=30 '
+    rf'load_average={NUMBER}',
+]
 # (arguments besides --quick, the figure lines in order, timeout [s])
 BENCHMARKS = {
     'bench_bag_load.py': ([], BAG_LOAD_LINES, 300),
     'bench_big_map.py': ([], BIG_MAP_LINES, 300),
     'bench_fastslam_core.py': ([], CORE_LINES, 600),
+    'bench_fleet.py': ([], FLEET_LINES, 300),
     'bench_fusion_loop.py': ([], FUSION_LOOP_LINES, 300),
     'bench_recorder.py': (['--domain-id', '{ROS_DOMAIN_ID}'], RECORDER_LINES, 300),
 }
