@@ -73,16 +73,17 @@ BAG_LOAD_LINES = [
 ]
 FLEET_LINES = [
     # nothing lost in a free-running run (reliable QoS, deep queues): asserted; real time not
-    rf'fleet robots=2 particles=20 steps=30 rate_hz=10 real_time=(yes|no) fails=[a-z_,]+ '
-    rf'stepping_s={NUMBER} behind_s={NUMBER} lag_ms_p99={NUMBER} lag_ms_max={NUMBER} '
-    rf'warm_up_lag_ms_max={NUMBER} round_trip_ms_median={NUMBER} round_trip_ms_p99={NUMBER} '
+    rf'fleet robots=2 particles=20 steps=30 rate_hz=10 hosts=1 real_time=(yes|no) '
+    rf'fails=[a-z_,]+ stepping_s={NUMBER} behind_s={NUMBER} lag_ms_p99={NUMBER} '
+    rf'lag_ms_max={NUMBER} warm_up_lag_ms_max={NUMBER} round_trip_ms_median={NUMBER} '
+    rf'round_trip_ms_p99={NUMBER} '
     rf'dropped=0 rejected=0 fused_landmarks=\d+ bring_up_s={NUMBER} startup_s={NUMBER} '
     rf'load_average={NUMBER}-{NUMBER}',
     rf'fleet_cpu robots=2 robots_total={NUMBER} per_robot={NUMBER} per_robot_max={NUMBER} '
     rf'landmark_broker={NUMBER} feeder={NUMBER} recorder={NUMBER} total={NUMBER} cores=\d+',
     rf'fleet_memory robots=2 per_robot_max={NUMBER} robots_total={NUMBER} '
     rf'landmark_broker={NUMBER} feeder={NUMBER} recorder={NUMBER}',
-    rf'fleet_largest_real_time robots=(0|2) sizes=2 rate_hz=10 particles=20 steps=30 '
+    rf'fleet_largest_real_time robots=(0|2) sizes=2 rate_hz=10 particles=20 steps=30 hosts=1 '
     rf'load_average={NUMBER}',
 ]
 # (arguments besides --quick, the figure lines in order, timeout [s])

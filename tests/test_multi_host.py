@@ -7,13 +7,11 @@ DDS discovery server. Shared memory is switched off (tests/fastdds_udp_only.xml)
 byte counters of each robot's veth prove that its messages crossed the link. Needs root
 and iproute2's ``ip``; skipped otherwise. docs/multi_host.md explains the set-up.
 """
-import json
-import os
 import re
 import shlex
-import shutil
 import signal
 import subprocess
+import sys
 import threading
 import time
 import uuid
@@ -29,96 +27,18 @@ from fastslam_bringup.launcher import Launcher, executable
 from run_helpers import map_rows, pose_rows, run_scenario
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / 'tools'))
+from netns_hosts import Network, netns_unavailable  # noqa: E402 (tools/)
+
 UDP_ONLY_PROFILE = Path(__file__).with_name('fastdds_udp_only.xml')
 DISCOVERY_SERVER = REPO / 'tools' / 'discovery_server.sh'
 SCENARIO = ('--scenario', 'paper_two_robots', '--fusion', 'covariance_intersection',
             '--seed', '3', '--no-evaluate')
 ROBOTS = ('robot1', 'robot2')
 HOSTS = ('world', *ROBOTS)  # world: simulator, broker and recorder
-SUBNET = '10.87.0'  # used only inside the test's own namespaces
 DISCOVERY_PORT = 11811
 ROBOT_OUTPUTS = ('pose', 'path', 'particles', 'landmarks', 'landmark_markers', 'status')
 ROBOT_INPUTS = ('odom', 'landmark_observations')  # and /clock, /fleet/fused_landmarks
-
-
-def ip(*arguments):
-    result = subprocess.run(['ip', *arguments], capture_output=True, text=True, timeout=30)
-    if result.returncode != 0:
-        raise RuntimeError(f'ip {" ".join(arguments)}: {result.stderr.strip()}')
-    return result.stdout
-
-
-class Network:
-    """Three hosts on one Ethernet segment, each a network namespace with ``eth0`` at
-    SUBNET.<n>, its veth's other end on a bridge in a fourth namespace (the switch)."""
-
-    def __init__(self, tag):
-        self.switch = f'{tag}-switch'
-        self.namespaces = {host: f'{tag}-{host}' for host in HOSTS}
-        self.addresses = {host: f'{SUBNET}.{n}' for n, host in enumerate(HOSTS, 1)}
-
-    def create(self):
-        ip('netns', 'add', self.switch)
-        ip('-n', self.switch, 'link', 'add', 'br0', 'type', 'bridge', 'mcast_snooping', '0')
-        ip('-n', self.switch, 'link', 'set', 'br0', 'up')
-        for n, host in enumerate(HOSTS, 1):
-            namespace, port = self.namespaces[host], f'port{n}'
-            ip('netns', 'add', namespace)
-            ip('-n', namespace, 'link', 'set', 'lo', 'up')
-            ip('-n', self.switch, 'link', 'add', port, 'type', 'veth',
-               'peer', 'name', 'eth0', 'netns', namespace)
-            ip('-n', self.switch, 'link', 'set', port, 'master', 'br0', 'up')
-            ip('-n', namespace, 'addr', 'add', f'{self.addresses[host]}/24', 'dev', 'eth0')
-            ip('-n', namespace, 'link', 'set', 'eth0', 'up')
-
-    def block_multicast(self):
-        """The switch forwards no multicast (ARP broadcasts still pass): only unicast
-        discovery, such as a discovery server's, can work."""
-        for n in range(1, len(HOSTS) + 1):
-            ip('-n', self.switch, 'link', 'set', f'port{n}', 'type', 'bridge_slave',
-               'mcast_flood', 'off')
-
-    def prefix(self, host):
-        return ['ip', 'netns', 'exec', self.namespaces[host]]
-
-    def byte_counts(self, host):
-        """(sent, received) bytes of a host's eth0 so far."""
-        stats = json.loads(ip('-j', '-s', '-n', self.namespaces[host], 'link', 'show',
-                              'dev', 'eth0'))[0]['stats64']
-        return stats['tx']['bytes'], stats['rx']['bytes']
-
-    def pids(self, host):
-        return [int(pid) for pid in ip('netns', 'pids', self.namespaces[host]).split()]
-
-    def destroy(self):
-        """Ends what still runs in the namespaces (only this test's processes), deletes them."""
-        for namespace in [*self.namespaces.values(), self.switch]:
-            if not Path('/run/netns', namespace).exists():
-                continue
-            for pid in ip('netns', 'pids', namespace).split():
-                try:
-                    os.kill(int(pid), 9)
-                except ProcessLookupError:
-                    pass
-            ip('netns', 'del', namespace)  # takes the veths and the bridge with it
-
-
-def netns_unavailable():
-    """Why namespaces cannot be made here, or None."""
-    if os.geteuid() != 0:
-        return 'needs root to create network namespaces (ip netns add)'
-    if shutil.which('ip') is None:
-        return "needs iproute2's ip (apt-get install iproute2)"
-    probe = f'fsmh-probe-{uuid.uuid4().hex[:8]}'
-    try:
-        ip('netns', 'add', probe)
-        ip('-n', probe, 'link', 'add', 'v0', 'type', 'veth', 'peer', 'name', 'v1')
-        ip('-n', probe, 'link', 'add', 'b0', 'type', 'bridge')
-    except RuntimeError as error:
-        return f'cannot create network namespaces, veths or bridges here: {error}'
-    finally:
-        subprocess.run(['ip', 'netns', 'del', probe], capture_output=True)
-    return None
 
 
 @pytest.fixture(scope='module')
@@ -130,7 +50,7 @@ def netns_support():
 
 @pytest.fixture
 def network(netns_support):
-    net = Network(f'fsmh{uuid.uuid4().hex[:8]}')
+    net = Network(f'fsmh{uuid.uuid4().hex[:8]}', HOSTS)
     try:
         net.create()
         yield net

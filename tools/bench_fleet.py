@@ -3,7 +3,7 @@
 
     python tools/bench_fleet.py [--sizes 4,8,16,32] [--with-64] [--steps 200]
                                 [--particles 100] [--rate-hz 10] [--seed 1] [--keep DIR]
-                                [--keep-going] [--round-trip-limit-ms 200] [--quick]
+                                [--keep-going] [--round-trip-limit-ms 200] [--hosts K] [--quick]
 
 For each fleet size N, a field of fastslam_sim.core.generator (``generate_scenario --robots
 N --seed S``: one robot per cell on a loop reaching its neighbours', the field growing with
@@ -11,7 +11,7 @@ the fleet; tools/scenario_properties.py --fleets says what they share) and one r
 free-running run of its first ``--steps`` steps at ``--rate-hz`` (run_scenario --mode
 free_running --rate-hz R: the simulator steps on a timer and waits for nobody). Per size:
 
-    fleet robots=N particles=P steps=S rate_hz=R real_time=yes|no fails=none|WHAT,...
+    fleet robots=N particles=P steps=S rate_hz=R hosts=K real_time=yes|no fails=none|WHAT,...
           stepping_s=T behind_s=B lag_ms_p99=L lag_ms_max=M warm_up_lag_ms_max=W
           round_trip_ms_median=RM round_trip_ms_p99=RP dropped=D rejected=J fused_landmarks=F
           bring_up_s=U startup_s=V load_average=A
@@ -19,8 +19,10 @@ free_running --rate-hz R: the simulator steps on a timer and waits for nobody). 
               feeder=.. recorder=.. total=.. cores=K      (percent of one core, over the stepping)
     fleet_memory robots=N per_robot_max=.. robots_total=.. landmark_broker=.. feeder=..
                  recorder=..                             (peak resident set [MB])
+    fleet_hosts robots=N hosts=K robot_hosts_sent_mb=.. robot_hosts_received_mb=..
+                (with --hosts: what the robots' hosts' veths carried, over the whole run)
 
-and last ``fleet_largest_real_time robots=N sizes=... rate_hz=R`` (N=0: none).
+and last ``fleet_largest_real_time robots=N sizes=... rate_hz=R ... hosts=K`` (N=0: none).
 
 Real time, each from the run itself:
 
@@ -50,6 +52,14 @@ in order and, unless --keep-going, stop after the first that fails. --with-64 ad
 (run only if every smaller size passed, unless --keep-going). --quick: two robots, 30 steps,
 20 particles: a check that it runs, not a measurement. The runs take ROS domains as
 run_scenario does (FASTSLAM_RUN_DOMAINS, or an exported ROS_DOMAIN_ID).
+
+``--hosts K`` splits each fleet over K hosts: network namespaces on one bridge
+(tools/netns_hosts.py, as tests/test_multi_host.py; root needed), the robots dealt out in turn
+(robot1 on host1, robot2 on host2, ...), the simulator, broker and recorder on one more
+(``world``), discovering by multicast (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET): between hosts
+everything goes over UDP through the veths, on a host through shared memory as before. The
+nodes in namespaces bring themselves up (the runner cannot reach their lifecycle services):
+``bring_up_s`` is then the runner's part only, and ``startup_s`` covers the discovery.
 """
 import argparse
 import os
@@ -64,6 +74,7 @@ from fastslam_util.dds import dds_environment
 from fastslam_util.lockstep import WARM_UP_STEPS
 
 from bench_fusion_loop import CORES, run_scenario  # noqa: E402 (tools/, beside this script)
+from netns_hosts import Network, netns_unavailable  # noqa: E402
 
 FULL = {'sizes': '4,8,16,32', 'steps': 200, 'particles': 100}
 QUICK = {'sizes': '2', 'steps': 30, 'particles': 20}
@@ -88,14 +99,25 @@ def last_statuses(out, topics):
     return last
 
 
-def measure(robots, args, work, env):
+def placement(robots, network):
+    """run_scenario's --netns options: the robots dealt out over the network's hosts but
+    ``world``, which has every other node; none without a network."""
+    if network is None:
+        return []
+    hosts = [host for host in network.hosts if host != 'world']
+    return [f'--netns=robot{i + 1}={network.namespaces[hosts[i % len(hosts)]]}'
+            for i in range(robots)] + [f'--netns=*={network.namespaces["world"]}']
+
+
+def measure(robots, args, work, env, network=None):
     """One free-running run of the fleet: its figures (module docstring)."""
     scenario = fleet_scenario(robots, args.seed, work)
     out = Path(args.keep or work, f'fleet_{robots}')
     load_before = os.getloadavg()[0]
+    before = {host: network.byte_counts(host) for host in network.hosts} if network else {}
     record = run_scenario(scenario, args, out, env, args.steps, extra=(
         '--mode', 'free_running', '--rate-hz', str(args.rate_hz),
-        '--startup-timeout-s', str(STARTUP_TIMEOUT_S)))
+        '--startup-timeout-s', str(STARTUP_TIMEOUT_S), *placement(robots, network)))
     names, steps, period_s = record['robots'], record['steps'], 1.0 / args.rate_hz
     statuses = [f'/{robot}/status' for robot in names]
     round_trips = np.array([m.fusion_round_trip_ms for _, _, _, m in read_messages(out, statuses)
@@ -123,7 +145,8 @@ def measure(robots, args, work, env):
         ('dropped', dropped > 0), ('rejected', rejected > 0)) if failed]
     broker = last.get('/landmark_broker/status')
     print(f'fleet robots={robots} particles={args.particles} steps={steps} '
-          f'rate_hz={args.rate_hz:g} real_time={"no" if fails else "yes"} '
+          f'rate_hz={args.rate_hz:g} hosts={args.hosts or 1} '
+          f'real_time={"no" if fails else "yes"} '
           f'fails={",".join(fails) or "none"} stepping_s={record["stepping_s"]:.2f} '
           f'behind_s={behind_s:.2f} lag_ms_p99={lag_p99:.1f} lag_ms_max={lag_max:.1f} '
           f'warm_up_lag_ms_max={warm_up_max:.1f} '
@@ -146,6 +169,12 @@ def measure(robots, args, work, env):
           f'robots_total={sum(robot_mb):.1f} '
           + ' '.join(f'{name}={memory.get(name, 0.0):.1f}'
                      for name in ('landmark_broker', 'feeder', 'recorder')), flush=True)
+    if network:
+        sent, received = (sum(after[i] - before[host][i] for host, after in (
+            (host, network.byte_counts(host)) for host in network.hosts if host != 'world'))
+            / 1e6 for i in (0, 1))
+        print(f'fleet_hosts robots={robots} hosts={len(network.hosts) - 1} '
+              f'robot_hosts_sent_mb={sent:.1f} robot_hosts_received_mb={received:.1f}', flush=True)
     return not fails
 
 
@@ -164,6 +193,8 @@ def main():
     parser.add_argument('--keep', metavar='DIR', help='keep each run in DIR/fleet_<N>')
     parser.add_argument('--keep-going', action='store_true',
                         help='run the larger sizes after one fails')
+    parser.add_argument('--hosts', type=int, metavar='K',
+                        help='split each fleet over K network namespaces as hosts (root)')
     parser.add_argument('--quick', action='store_true',
                         help='two robots, 30 steps, 20 particles: a check that it runs')
     args = parser.parse_args()
@@ -172,19 +203,36 @@ def main():
     args.steps = args.steps or preset['steps']
     args.particles = args.particles or preset['particles']
     args.round_trip_limit_ms = args.round_trip_limit_ms or 2e3 / args.rate_hz
-    env = dds_environment(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'))
+    network = None
+    if args.hosts:
+        reason = netns_unavailable()
+        if reason:
+            parser.error(f'--hosts: {reason}')
+        network = Network(f'fsfl{os.getpid()}', ['world', *(f'host{i + 1}'
+                                                           for i in range(args.hosts))])
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET' if network else 'LOCALHOST')
+    if network:  # multicast between the hosts, as on a LAN
+        for variable in ('ROS_DISCOVERY_SERVER', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY'):
+            env.pop(variable, None)
+    env = dds_environment(env)
     largest = 0
-    with tempfile.TemporaryDirectory() as work:
-        for robots in sizes:
-            if measure(robots, args, work, env):
-                largest = max(largest, robots)
-            elif not args.keep_going:
-                print(f'fleet: {robots} robots did not keep real time: the larger sizes are '
-                      'not run (--keep-going runs them)', flush=True)
-                break
+    try:
+        if network:
+            network.create()
+        with tempfile.TemporaryDirectory() as work:
+            for robots in sizes:
+                if measure(robots, args, work, env, network):
+                    largest = max(largest, robots)
+                elif not args.keep_going:
+                    print(f'fleet: {robots} robots did not keep real time: the larger sizes '
+                          'are not run (--keep-going runs them)', flush=True)
+                    break
+    finally:
+        if network:
+            network.destroy()
     print(f'fleet_largest_real_time robots={largest} sizes={",".join(map(str, sizes))} '
           f'rate_hz={args.rate_hz:g} particles={args.particles} steps={args.steps} '
-          f'load_average={os.getloadavg()[0]:.1f}', flush=True)
+          f'hosts={args.hosts or 1} load_average={os.getloadavg()[0]:.1f}', flush=True)
     return 0
 
 
