@@ -11,7 +11,8 @@ import sys
 import pytest
 import yaml
 from fastslam_bringup.launcher import executable
-from fastslam_bringup.run_domain import claim_run_domain, environment_problems, try_claim
+from fastslam_bringup.run_domain import (claim_run_domain, environment_problems,
+                                         localhost_discovery_problem, try_claim)
 from fastslam_bringup.run_plan import RunError
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -172,3 +173,30 @@ def test_a_second_ctrl_c_names_the_command_that_evaluates_the_folder(tmp_path, m
     assert capsys.readouterr().err == (
         f'run_scenario: stopped at once (second signal): the nodes were stopped; {out} may lack '
         f'run.yaml and the evaluation: evaluate_run {out} evaluates what it holds\n')
+
+
+def test_more_processes_than_localhost_discovery_finds_are_refused():
+    """Found by a 30-robot run: its simulator waited for a robot's subscribers until it gave
+    up, both beyond the 32 participants LOCALHOST discovery announces itself to."""
+    localhost = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    problem = localhost_discovery_problem(localhost, 33)
+    assert problem.startswith('ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: this run has 33 '
+                              'processes here') and 'use SUBNET' in problem
+    assert localhost_discovery_problem(localhost, 32) is None
+    for env in ({}, {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'},
+                dict(localhost, ROS_DISCOVERY_SERVER='127.0.0.1:11811'),
+                dict(localhost, RMW_IMPLEMENTATION='rmw_cyclonedds_cpp')):
+        assert localhost_discovery_problem(env, 100) is None, env
+
+
+def test_a_run_too_large_for_localhost_discovery_is_refused_before_anything_starts(
+        ros_env, tmp_path):
+    scenario = tmp_path / 'fleet_32.yaml'
+    subprocess.run([executable('fastslam_sim', 'generate_scenario'), '--robots', '32',
+                    '--out', str(scenario)], check=True, capture_output=True)
+    result = runner(ros_env, tmp_path / 'run', '--scenario', str(scenario), timeout_s=60)
+    assert result.returncode == 1
+    (line,) = result.stderr.splitlines()
+    assert line.startswith('run_scenario: error: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: '
+                           'this run has 36 processes here'), line
+    assert not (tmp_path / 'run').exists()

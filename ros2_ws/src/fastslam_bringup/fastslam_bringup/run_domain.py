@@ -4,6 +4,7 @@
 they started (a domain id Fast DDS cannot map to ports, a discovery range or middleware that
 does not exist, a profile file that is missing, a malformed discovery server list), one line
 each. Whether a discovery server answers needs DDS: fastslam_bringup.run_graph.
+:func:`localhost_discovery_problem`: a run of more processes than LOCALHOST discovery finds.
 
 A run's domain (:func:`claim_run_domain`): ``--domain N`` names it; without it an exported
 ``ROS_DOMAIN_ID`` names it; otherwise (or with ``--domain auto``) the runner takes the lowest
@@ -17,6 +18,8 @@ import fcntl
 import os
 from pathlib import Path
 
+from fastslam_util.dds import FAST_DDS_RMWS
+
 from .run_plan import RunError
 
 MAX_DOMAIN_ID = 232  # Fast DDS's default port mapping has no ports above domain 232
@@ -25,6 +28,10 @@ RUN_DOMAINS_VARIABLE = 'FASTSLAM_RUN_DOMAINS'
 DEFAULT_RUN_DOMAINS = '201-232'  # apart from 0 (ROS's default) and the tests' 20-200
 DISCOVERY_RANGES = ('SUBNET', 'LOCALHOST', 'OFF', 'SYSTEM_DEFAULT')
 PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+# rmw_fastrtps's LOCALHOST discovery announces a participant to the ports of participants
+# 0-31 on 127.0.0.1 only (its UDP transport's maxInitialPeersRange): two processes beyond the
+# 32nd on a domain never find each other.
+LOCALHOST_PARTICIPANTS = 32
 
 
 class EnvironmentRefused(RunError):
@@ -128,6 +135,21 @@ def environment_problems(env, installed_package=None):
     if env.get('ROS_DISCOVERY_SERVER', '').strip():
         problems += _discovery_server_problems(env['ROS_DISCOVERY_SERVER'])
     return problems
+
+
+def localhost_discovery_problem(env, participants):
+    """Why ``participants`` processes (DDS participants) on this machine's network cannot all
+    find each other on one domain in ``env``, or None."""
+    if (env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').strip() != 'LOCALHOST'
+            or env.get('RMW_IMPLEMENTATION', '').strip() not in FAST_DDS_RMWS
+            or env.get('ROS_DISCOVERY_SERVER', '').strip()
+            or participants <= LOCALHOST_PARTICIPANTS):
+        return None
+    return (f'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: this run has {participants} processes '
+            f'here (the runner and its nodes), and Fast DDS on one host finds at most '
+            f'{LOCALHOST_PARTICIPANTS} of them so (two beyond the first {LOCALHOST_PARTICIPANTS} '
+            'never meet): use SUBNET (the default) or a discovery server '
+            '(docs/multi_host.md), or fewer robots')
 
 
 def _in_ament_index(package):

@@ -449,14 +449,17 @@ class RunPlan:
                               start_time_s=float(self.options.start_s or 0.0))
         return parameters
 
-    def lifecycle(self, name):
-        """The lifecycle parameters of a managed node (:data:`MANAGED`): none for one left
-        to another machine, or run in another network namespace (whose lifecycle services
-        the runner, in its own, cannot reach), which autostarts."""
+    def elsewhere(self, name):
+        """Whether node ``name`` runs outside the runner's network: left to another machine
+        (--external) or started in another network namespace."""
         prefix = self.node_prefixes.get(name, self.node_prefixes.get('*', []))
-        if name in self.external or prefix[:3] == NETNS_PREFIX:
-            return {}
-        return dict(MANAGED)
+        return name in self.external or prefix[:3] == NETNS_PREFIX
+
+    def lifecycle(self, name):
+        """The lifecycle parameters of a managed node (:data:`MANAGED`): none for one
+        :meth:`elsewhere` (whose lifecycle services the runner, in its own network, cannot
+        reach), which autostarts."""
+        return {} if self.elsewhere(name) else dict(MANAGED)
 
     def nodes(self, bag=None, timing_file=None):
         """Every process of the run, in the order they start (the feeder last).

@@ -69,7 +69,8 @@ from pathlib import Path
 from .evaluation import EvaluationError
 from .run_console import bag_size_text, say, summary_lines
 from .run_domain import (DEFAULT_RUN_DOMAINS, RUN_DOMAINS_VARIABLE, EnvironmentRefused,
-                         claim_run_domain, domain_id, environment_problems)
+                         claim_run_domain, domain_id, environment_problems,
+                         localhost_discovery_problem)
 from .run_plan import (DEFAULTS, EVERY_ROBOT, FUSION_CHOICES, FUSION_MODES, MODES, RunError,
                        RunOptions, RunPlan)
 from .run_processes import ForeignNodes, StopRequest, execute
@@ -198,6 +199,10 @@ def run(argv=None):
     if problems:
         raise EnvironmentRefused(problems)
     plan = RunPlan(RunOptions.of(options))
+    here = [node for node in plan.nodes(bag=options.out) if not plan.elsewhere(node.name)]
+    problem = localhost_discovery_problem(os.environ, len(here) + 1)
+    if problem:
+        raise EnvironmentRefused([problem])
     for line in plan.notes:
         say(line)
     claim = claim_run_domain(options.domain, os.environ,
