@@ -73,7 +73,8 @@ BAG_LOAD_LINES = [
 ]
 FLEET_LINES = [
     # nothing lost in a free-running run (reliable QoS, deep queues): asserted; real time not
-    rf'fleet robots=2 particles=20 steps=30 rate_hz=10 hosts=1 real_time=(yes|no) '
+    rf'fleet robots=2 particles=20 steps=30 rate_hz=10 hosts=1 discovery=localhost '
+    rf'real_time=(yes|no) '
     rf'fails=[a-z_,]+ stepping_s={NUMBER} behind_s={NUMBER} lag_ms_p99={NUMBER} '
     rf'lag_ms_max={NUMBER} warm_up_lag_ms_max={NUMBER} round_trip_ms_median={NUMBER} '
     rf'round_trip_ms_p99={NUMBER} '
@@ -91,7 +92,7 @@ BENCHMARKS = {
     'bench_bag_load.py': ([], BAG_LOAD_LINES, 300),
     'bench_big_map.py': ([], BIG_MAP_LINES, 300),
     'bench_fastslam_core.py': ([], CORE_LINES, 600),
-    'bench_fleet.py': ([], FLEET_LINES, 300),
+    'bench_fleet.py': (['--discovery', 'localhost'], FLEET_LINES, 300),
     'bench_fusion_loop.py': ([], FUSION_LOOP_LINES, 300),
     'bench_recorder.py': (['--domain-id', '{ROS_DOMAIN_ID}'], RECORDER_LINES, 300),
 }

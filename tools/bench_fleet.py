@@ -3,7 +3,8 @@
 
     python tools/bench_fleet.py [--sizes 4,8,16,32] [--with-64] [--steps 200]
                                 [--particles 100] [--rate-hz 10] [--seed 1] [--keep DIR]
-                                [--keep-going] [--round-trip-limit-ms 200] [--hosts K] [--quick]
+                                [--keep-going] [--round-trip-limit-ms 200] [--hosts K]
+                                [--discovery subnet|localhost] [--quick]
 
 For each fleet size N, a field of fastslam_sim.core.generator (``generate_scenario --robots
 N --seed S``: one robot per cell on a loop reaching its neighbours', the field growing with
@@ -11,7 +12,8 @@ the fleet; tools/scenario_properties.py --fleets says what they share) and one r
 free-running run of its first ``--steps`` steps at ``--rate-hz`` (run_scenario --mode
 free_running --rate-hz R: the simulator steps on a timer and waits for nobody). Per size:
 
-    fleet robots=N particles=P steps=S rate_hz=R hosts=K real_time=yes|no fails=none|WHAT,...
+    fleet robots=N particles=P steps=S rate_hz=R hosts=K discovery=D real_time=yes|no
+          fails=none|WHAT,...
           stepping_s=T behind_s=B lag_ms_p99=L lag_ms_max=M warm_up_lag_ms_max=W
           round_trip_ms_median=RM round_trip_ms_p99=RP dropped=D rejected=J fused_landmarks=F
           bring_up_s=U startup_s=V load_average=A
@@ -52,6 +54,10 @@ in order and, unless --keep-going, stop after the first that fails. --with-64 ad
 (run only if every smaller size passed, unless --keep-going). --quick: two robots, 30 steps,
 20 particles: a check that it runs, not a measurement. The runs take ROS domains as
 run_scenario does (FASTSLAM_RUN_DOMAINS, or an exported ROS_DOMAIN_ID).
+
+Discovery (``--discovery``): ``subnet`` by default, ROS 2 Jazzy's own (multicast), what a
+run started from a shell gets; ``localhost`` (as the tests and bench_fusion_loop run) finds
+at most 32 processes on a domain, so run_scenario refuses a fleet of more than 28 robots so.
 
 ``--hosts K`` splits each fleet over K hosts: network namespaces on one bridge
 (tools/netns_hosts.py, as tests/test_multi_host.py; root needed), the robots dealt out in turn
@@ -145,7 +151,7 @@ def measure(robots, args, work, env, network=None):
         ('dropped', dropped > 0), ('rejected', rejected > 0)) if failed]
     broker = last.get('/landmark_broker/status')
     print(f'fleet robots={robots} particles={args.particles} steps={steps} '
-          f'rate_hz={args.rate_hz:g} hosts={args.hosts or 1} '
+          f'rate_hz={args.rate_hz:g} hosts={args.hosts or 1} discovery={args.discovery} '
           f'real_time={"no" if fails else "yes"} '
           f'fails={",".join(fails) or "none"} stepping_s={record["stepping_s"]:.2f} '
           f'behind_s={behind_s:.2f} lag_ms_p99={lag_p99:.1f} lag_ms_max={lag_max:.1f} '
@@ -193,6 +199,8 @@ def main():
     parser.add_argument('--keep', metavar='DIR', help='keep each run in DIR/fleet_<N>')
     parser.add_argument('--keep-going', action='store_true',
                         help='run the larger sizes after one fails')
+    parser.add_argument('--discovery', choices=('subnet', 'localhost'), default='subnet',
+                        help='ROS_AUTOMATIC_DISCOVERY_RANGE of the runs (default %(default)s)')
     parser.add_argument('--hosts', type=int, metavar='K',
                         help='split each fleet over K network namespaces as hosts (root)')
     parser.add_argument('--quick', action='store_true',
@@ -210,10 +218,11 @@ def main():
             parser.error(f'--hosts: {reason}')
         network = Network(f'fsfl{os.getpid()}', ['world', *(f'host{i + 1}'
                                                            for i in range(args.hosts))])
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET' if network else 'LOCALHOST')
-    if network:  # multicast between the hosts, as on a LAN
-        for variable in ('ROS_DISCOVERY_SERVER', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY'):
-            env.pop(variable, None)
+    if network:
+        args.discovery = 'subnet'
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE=args.discovery.upper())
+    for variable in ('ROS_DISCOVERY_SERVER', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY'):
+        env.pop(variable, None)  # the discovery is the range's alone
     env = dds_environment(env)
     largest = 0
     try:
