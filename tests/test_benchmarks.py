@@ -81,7 +81,8 @@ FLEET_LINES = [
     rf'dropped=0 rejected=0 fused_landmarks=\d+ bring_up_s={NUMBER} startup_s={NUMBER} '
     rf'load_average={NUMBER}-{NUMBER}',
     rf'fleet_cpu robots=2 robots_total={NUMBER} per_robot={NUMBER} per_robot_max={NUMBER} '
-    rf'landmark_broker={NUMBER} feeder={NUMBER} recorder={NUMBER} total={NUMBER} cores=\d+',
+    rf'landmark_broker={NUMBER} feeder={NUMBER} recorder={NUMBER} total={NUMBER} '
+    rf'machine={NUMBER} cores=\d+',
     rf'fleet_memory robots=2 per_robot_max={NUMBER} robots_total={NUMBER} '
     rf'landmark_broker={NUMBER} feeder={NUMBER} recorder={NUMBER}',
     rf'fleet_largest_real_time robots=(0|2) sizes=2 rate_hz=10 particles=20 steps=30 hosts=1 '

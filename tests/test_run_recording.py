@@ -62,6 +62,9 @@ def test_the_record_holds_each_process_cpu_time_over_the_stepping(recorded):
     # one clock tick and one sample period of slack either side
     cores = len(os.sched_getaffinity(0))
     assert sum(cpu.values()) <= cores * (record['stepping_s'] + 0.1) + 0.02 * len(cpu)
+    # the machine's, sampled alongside: at least the run's, at most what the cores give
+    machine = record['machine_stepping_cpu_s']
+    assert sum(cpu.values()) - 0.02 * len(cpu) <= machine <= cores * (record['stepping_s'] + 0.1)
 
 
 def test_bag_decodes_from_its_own_definitions(recorded):

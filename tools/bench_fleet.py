@@ -18,7 +18,9 @@ free_running --rate-hz R: the simulator steps on a timer and waits for nobody). 
           round_trip_ms_median=RM round_trip_ms_p99=RP dropped=D rejected=J fused_landmarks=F
           bring_up_s=U startup_s=V load_average=A
     fleet_cpu robots=N robots_total=.. per_robot=.. per_robot_max=.. landmark_broker=..
-              feeder=.. recorder=.. total=.. cores=K      (percent of one core, over the stepping)
+              feeder=.. recorder=.. total=.. machine=.. cores=K
+              (percent of one core, over the stepping; machine: every process of the machine,
+              beyond total: other work)
     fleet_memory robots=N per_robot_max=.. robots_total=.. landmark_broker=.. feeder=..
                  recorder=..                             (peak resident set [MB])
     fleet_hosts robots=N hosts=K robot_hosts_sent_mb=.. robot_hosts_received_mb=..
@@ -164,11 +166,12 @@ def measure(robots, args, work, env, network=None):
     cpu = {name: 100.0 * cpu_s / record['stepping_s']
            for name, cpu_s in record['stepping_cpu_s'].items()}
     robot_cpu = [cpu.get(robot, 0.0) for robot in names]
+    machine = 100.0 * (record['machine_stepping_cpu_s'] or np.nan) / record['stepping_s']
     print(f'fleet_cpu robots={robots} robots_total={sum(robot_cpu):.1f} '
           f'per_robot={np.mean(robot_cpu):.1f} per_robot_max={max(robot_cpu):.1f} '
           + ' '.join(f'{name}={cpu.get(name, 0.0):.1f}'
                      for name in ('landmark_broker', 'feeder', 'recorder'))
-          + f' total={sum(cpu.values()):.1f} cores={CORES}', flush=True)
+          + f' total={sum(cpu.values()):.1f} machine={machine:.1f} cores={CORES}', flush=True)
     memory = record['peak_memory_mb']
     robot_mb = [memory.get(robot, 0.0) for robot in names]
     print(f'fleet_memory robots={robots} per_robot_max={max(robot_mb):.1f} '

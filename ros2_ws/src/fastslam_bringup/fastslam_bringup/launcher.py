@@ -20,7 +20,7 @@ from ``/proc/<pid>/status`` by a background thread. ``ru_maxrss`` of ``os.wait4`
 not do: Linux carries the parent's peak across fork and exec into it, so every child of
 a large process (a test session, a runner holding a bag) would report the parent's. The
 same thread samples each process's CPU time (user + system, all its threads, from
-``/proc/<pid>/stat``), so that the CPU a process spent in an interval of the run
+``/proc/<pid>/stat``) and the whole machine's (``/proc/stat``), so that the CPU a process spent in an interval of the run
 (:meth:`Launcher.cpu_seconds_between`, e.g. the stepping, without the start-up's imports) is
 known without a profiler.
 """
@@ -90,6 +90,7 @@ class Launcher:
         self.processes = {}
         self.peak_memory_kb = {}  # name -> peak resident set size [KiB] seen so far
         self.cpu_samples = {}  # name -> [(monotonic time [s], CPU time [s])], while it runs
+        self.machine_cpu_samples = []  # [(monotonic time [s], the machine's busy CPU [s])]
         self._sampler = None  # the thread sampling peak memory while anything runs
         self._sampler_lock = threading.Lock()
 
@@ -128,6 +129,7 @@ class Launcher:
                     cpu_s = cpu_seconds(process.pid)
                     if cpu_s is not None:
                         self.cpu_samples.setdefault(name, []).append((time.monotonic(), cpu_s))
+            self.machine_cpu_samples.append((time.monotonic(), machine_cpu_seconds()))
             with self._sampler_lock:
                 if not running:
                     self._sampler = None
@@ -138,12 +140,12 @@ class Launcher:
         """CPU time [s] process ``name`` spent between two ``time.monotonic()`` instants,
         from the samples either side of each (every MEMORY_SAMPLE_PERIOD_S); None if the
         samples do not cover the interval."""
-        samples = self.cpu_samples.get(name, [])
-        if not samples or samples[0][0] > start_s or samples[-1][0] < end_s:
-            return None
-        times = [t for t, _ in samples]
-        cpu = [c for _, c in samples]
-        return float(np.interp(end_s, times, cpu) - np.interp(start_s, times, cpu))
+        return _between(self.cpu_samples.get(name, []), start_s, end_s)
+
+    def machine_cpu_seconds_between(self, start_s, end_s):
+        """As :meth:`cpu_seconds_between`, the CPU time every process of the machine spent
+        (this run's and any other work's), while any process of this launcher ran."""
+        return _between(self.machine_cpu_samples, start_s, end_s)
 
     def log_path(self, name):
         return self.log_dir / f'{name}.log'
@@ -215,6 +217,24 @@ class Launcher:
 
     def stop_all(self, timeout_s=10.0):
         self.stop_many(reversed(list(self.processes)), timeout_s)
+
+
+def _between(samples, start_s, end_s):
+    """The growth of a sampled [(time, value)] series between two instants, interpolated;
+    None if the samples do not cover them."""
+    if not samples or samples[0][0] > start_s or samples[-1][0] < end_s:
+        return None
+    times = [t for t, _ in samples]
+    values = [v for _, v in samples]
+    return float(np.interp(end_s, times, values) - np.interp(start_s, times, values))
+
+
+def machine_cpu_seconds():
+    """CPU time [s] the machine's cores were busy since boot (/proc/stat: all but idle and
+    waiting for I/O), summed over the cores."""
+    with open('/proc/stat') as stat:
+        ticks = [int(v) for v in stat.readline().split()[1:]]
+    return (sum(ticks) - ticks[3] - ticks[4]) / CLOCK_TICKS_PER_S
 
 
 def cpu_seconds(pid):

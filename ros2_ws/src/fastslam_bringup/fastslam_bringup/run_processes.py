@@ -161,13 +161,19 @@ def execute(plan, out, stop, timeout_s, domain):
     window = timing.pop('stepping_window_monotonic_s', None)
     stepping_cpu = {name: launcher.cpu_seconds_between(name, *window) for name in
                     launcher.processes} if window else {}
-    return {'wall_s': time.monotonic() - started, 'bring_up_s': bring_up_s,
+    return {'wall_s': time.monotonic() - started, 'bring_up_s': _rounded(bring_up_s),
             'parameters': parameters,
             'peak_memory_mb': {name: round(kb / 1024, 1)
                                for name, kb in launcher.peak_memory_kb.items()},
             'stepping_cpu_s': {name: round(cpu_s, 3) for name, cpu_s in stepping_cpu.items()
                                if cpu_s is not None},
+            'machine_stepping_cpu_s': _rounded(launcher.machine_cpu_seconds_between(*window)
+                                               if window else None),
             **timing, 'interrupted': interrupted}
+
+
+def _rounded(value, digits=3):
+    return None if value is None else round(value, digits)
 
 
 class _BringUpStopped(Exception):

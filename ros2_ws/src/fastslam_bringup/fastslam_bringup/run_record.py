@@ -87,8 +87,9 @@ def write_run_record(plan, info, out, claim):
         'steps': info['steps'], 'status': 'interrupted' if interrupted else 'complete',
         'interrupted_by': interrupted, 'last_step': info.get('last_step'),
         'wall_s': round(info['wall_s'], 3),
-        'bring_up_s': None if info['bring_up_s'] is None else round(info['bring_up_s'], 3),
+        'bring_up_s': info['bring_up_s'],
         'startup_s': round(info['startup_s'], 3), 'stepping_s': round(info['stepping_s'], 3),
         'rejected_statuses': info['rejected_statuses'], 'report_lag': info.get('report_lag', {}),
-        'peak_memory_mb': info['peak_memory_mb'], 'stepping_cpu_s': info['stepping_cpu_s']})
+        'peak_memory_mb': info['peak_memory_mb'], 'stepping_cpu_s': info['stepping_cpu_s'],
+        'machine_stepping_cpu_s': info['machine_stepping_cpu_s']})
     write_record(plan, record, out)

@@ -1,6 +1,9 @@
-"""The launcher reaps its processes and samples each one's peak memory."""
+"""The launcher reaps its processes and samples each one's peak memory and CPU time, and the
+machine's."""
+import os
 import signal
 import sys
+import time
 
 from fastslam_bringup.launcher import Launcher
 
@@ -28,3 +31,19 @@ def test_a_process_reaped_elsewhere_still_reports_its_code(tmp_path):
     process = launcher.start('quick', [sys.executable, '-c', 'raise SystemExit(3)'])
     assert process.wait(30) == 3
     assert launcher.wait('quick') == 3
+
+
+def test_a_busy_process_cpu_is_within_the_machine_cpu_over_the_same_time(tmp_path):
+    launcher = Launcher(tmp_path)
+    launcher.start('busy', [sys.executable, '-c',
+                            'import time\nend = time.monotonic() + 1.0\n'
+                            'while time.monotonic() < end: pass'])
+    time.sleep(0.3)
+    start = time.monotonic()
+    time.sleep(0.5)
+    end = time.monotonic()
+    assert launcher.wait('busy', timeout_s=30) == 0
+    busy, machine = (launcher.cpu_seconds_between('busy', start, end),
+                     launcher.machine_cpu_seconds_between(start, end))
+    assert 0.0 < busy <= machine + 0.02  # (one clock tick of slack)
+    assert machine <= len(os.sched_getaffinity(0)) * (end - start) + 0.05
