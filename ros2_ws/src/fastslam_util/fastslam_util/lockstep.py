@@ -9,9 +9,15 @@ processes every step, in order. A robot silent for longer than the timeout is de
 unresponsive and no longer waited for, until it reports again. A report that cannot be
 true is rejected: a step not yet published (a forged or stale status would otherwise
 make the publisher skip ahead), or a step below one the robot already reported.
+
+:class:`ReportLags` times, in either mode, each robot's report of each step against the
+step's publication.
 """
 import collections
 
+import numpy as np
+
+WARM_UP_STEPS = 10  # the first steps of a run, whose report lags are summed up apart
 
 class Lockstep:
     """Bookkeeping of the robots' reported steps against the steps published.
@@ -95,3 +101,53 @@ class Lockstep:
         """Forget the outstanding steps that no responsive robot still owes."""
         while self.outstanding and not self._awaited_for(self.outstanding[0][0]):
             self.outstanding.popleft()
+
+
+class ReportLags:
+    """How long each robot took to report each step: from the step's publication to the
+    first report of it (wall time, as the feeder sees both), and which steps it never
+    reported. A free-running robot more than a period behind is not keeping real time.
+    The first ``warm_up_steps`` steps published carry the start's one-off costs (first
+    calls, first samples on each topic): they are summed up apart.
+
+    Parameters
+    ----------
+    robots : sequence of str
+    warm_up_steps : int
+    """
+
+    def __init__(self, robots, warm_up_steps=WARM_UP_STEPS):
+        self.warm_up_steps = warm_up_steps
+        self.published_at = {}  # step -> (how many were published before, time [s])
+        self.lags = {robot: [] for robot in robots}  # [(warm-up step?, lag [s])], per report
+        self.last = {robot: None for robot in robots}  # the robot's newest step reported
+
+    def published(self, step, now_s):
+        self.published_at.setdefault(step, (len(self.published_at), now_s))
+
+    def reported(self, robot, step, now_s):
+        """A report counted by :class:`Lockstep`; a repeat or a step never published is not
+        a lag."""
+        if step not in self.published_at or (self.last[robot] is not None
+                                             and step <= self.last[robot]):
+            return
+        self.last[robot] = step
+        index, published_s = self.published_at[step]
+        self.lags[robot].append((index < self.warm_up_steps, now_s - published_s))
+
+    def summary(self):
+        """Per robot: ``reported`` (steps), ``unreported`` (steps published, never
+        reported), the lag's ``median_ms``, ``p99_ms`` and ``max_ms`` after the warm-up
+        (None without such a report), and ``warm_up_max_ms``, the longest in the warm-up."""
+        published = len(self.published_at)
+        result = {}
+        for robot, lags in self.lags.items():
+            ms = 1e3 * np.array([lag for warm_up, lag in lags if not warm_up])
+            warm_up = [1e3 * lag for warm_up, lag in lags if warm_up]
+            figures = np.percentile(ms, [50, 99]).tolist() + [ms.max()] if ms.size else [None] * 3
+            figures.append(max(warm_up) if warm_up else None)
+            result[robot] = {'reported': len(lags), 'unreported': published - len(lags),
+                             **{key: None if value is None else round(float(value), 3)
+                                for key, value in zip(('median_ms', 'p99_ms', 'max_ms',
+                                                       'warm_up_max_ms'), figures)}}
+        return result
