@@ -24,7 +24,10 @@ free_running --rate-hz R: the simulator steps on a timer and waits for nobody). 
     fleet_memory robots=N per_robot_max=.. robots_total=.. landmark_broker=.. feeder=..
                  recorder=..                             (peak resident set [MB])
     fleet_hosts robots=N hosts=K robot_hosts_sent_mb=.. robot_hosts_received_mb=..
-                (with --hosts: what the robots' hosts' veths carried, over the whole run)
+                udp_receive_buffer_errors=..
+                (with --hosts: what the robots' hosts' veths carried, over the whole run, and the
+                datagrams each host dropped for a full socket buffer, which DDS sends again:
+                world:N,host1:N,...)
 
 and last ``fleet_largest_real_time robots=N sizes=... rate_hz=R ... hosts=K`` (N=0: none).
 
@@ -123,6 +126,8 @@ def measure(robots, args, work, env, network=None):
     out = Path(args.keep or work, f'fleet_{robots}')
     load_before = os.getloadavg()[0]
     before = {host: network.byte_counts(host) for host in network.hosts} if network else {}
+    overflows = {host: network.udp_receive_buffer_errors(host)
+                 for host in network.hosts} if network else {}
     record = run_scenario(scenario, args, out, env, args.steps, extra=(
         '--mode', 'free_running', '--rate-hz', str(args.rate_hz),
         '--startup-timeout-s', str(STARTUP_TIMEOUT_S), *placement(robots, network)))
@@ -182,8 +187,11 @@ def measure(robots, args, work, env, network=None):
         sent, received = (sum(after[i] - before[host][i] for host, after in (
             (host, network.byte_counts(host)) for host in network.hosts if host != 'world'))
             / 1e6 for i in (0, 1))
+        overflows = ','.join(f'{host}:{network.udp_receive_buffer_errors(host) - n}'
+                             for host, n in overflows.items())
         print(f'fleet_hosts robots={robots} hosts={len(network.hosts) - 1} '
-              f'robot_hosts_sent_mb={sent:.1f} robot_hosts_received_mb={received:.1f}', flush=True)
+              f'robot_hosts_sent_mb={sent:.1f} robot_hosts_received_mb={received:.1f} '
+              f'udp_receive_buffer_errors={overflows}', flush=True)
     return not fails
 
 

@@ -59,6 +59,15 @@ class Network:
                               'dev', 'eth0'))[0]['stats64']
         return stats['tx']['bytes'], stats['rx']['bytes']
 
+    def udp_receive_buffer_errors(self, host):
+        """UDP datagrams a host dropped so far because a socket's receive buffer was full
+        (its /proc/net/snmp ``Udp: RcvbufErrors``)."""
+        lines = [line.split() for line in subprocess.run(
+            ['ip', 'netns', 'exec', self.namespaces[host], 'cat', '/proc/net/snmp'],
+            capture_output=True, text=True, check=True, timeout=30).stdout.splitlines()
+            if line.startswith('Udp:')]
+        return int(lines[1][lines[0].index('RcvbufErrors')])
+
     def pids(self, host):
         return [int(pid) for pid in ip('netns', 'pids', self.namespaces[host]).split()]
 
