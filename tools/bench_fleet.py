@@ -30,6 +30,7 @@ free_running --rate-hz R: the simulator steps on a timer and waits for nobody). 
                 world:N,host1:N,...)
 
 and last ``fleet_largest_real_time robots=N sizes=... rate_hz=R ... hosts=K`` (N=0: none).
+A run that fails (run_scenario says why) is ``fleet robots=N ... real_time=no fails=run``.
 
 Real time, each from the run itself:
 
@@ -74,6 +75,7 @@ nodes in namespaces bring themselves up (the runner cannot reach their lifecycle
 """
 import argparse
 import os
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -128,9 +130,14 @@ def measure(robots, args, work, env, network=None):
     before = {host: network.byte_counts(host) for host in network.hosts} if network else {}
     overflows = {host: network.udp_receive_buffer_errors(host)
                  for host in network.hosts} if network else {}
-    record = run_scenario(scenario, args, out, env, args.steps, extra=(
-        '--mode', 'free_running', '--rate-hz', str(args.rate_hz),
-        '--startup-timeout-s', str(STARTUP_TIMEOUT_S), *placement(robots, network)))
+    try:
+        record = run_scenario(scenario, args, out, env, args.steps, extra=(
+            '--mode', 'free_running', '--rate-hz', str(args.rate_hz),
+            '--startup-timeout-s', str(STARTUP_TIMEOUT_S), *placement(robots, network)))
+    except subprocess.CalledProcessError as error:  # the runner said why, on stderr
+        print(f'fleet robots={robots} particles={args.particles} real_time=no fails=run '
+              f'(run_scenario exit {error.returncode})', flush=True)
+        return False
     names, steps, period_s = record['robots'], record['steps'], 1.0 / args.rate_hz
     statuses = [f'/{robot}/status' for robot in names]
     round_trips = np.array([m.fusion_round_trip_ms for _, _, _, m in read_messages(out, statuses)
