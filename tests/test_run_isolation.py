@@ -25,10 +25,13 @@ def run_command(out, *arguments):
 
 def same_run(run, alone):
     """The bags of two runs of one seed hold the same messages: as many on every topic (but
-    /diagnostics, sent once a second of wall time) and the same estimates."""
+    /diagnostics and the broker's status, each also sent once a second by a timer, whose
+    count depends on the run's pace: 54 against 56 statuses seen under load) and the same
+    estimates."""
     counts, expected = topic_counts(run), topic_counts(alone)
-    counts.pop('/diagnostics', None)
-    expected.pop('/diagnostics', None)
+    for timed in ('/diagnostics', '/landmark_broker/status'):
+        counts.pop(timed, None)
+        expected.pop(timed, None)
     assert counts == expected
     for robot in ROBOTS:
         assert (pose_rows(run, robot) == pose_rows(alone, robot)).all(), robot
