@@ -771,15 +771,8 @@ def transform_poses(transform, transform_covariance, poses, covariances):
     covariances : numpy.ndarray, shape (K, 3, 3)
         Their covariances, symmetrised.
     """
-    transform = np.asarray(transform, dtype=float)
-    transform_covariance = np.asarray(transform_covariance, dtype=float)
-    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
-    covariances = np.asarray(covariances, dtype=float).reshape(-1, 3, 3)
-    if (transform.shape != (3,) or transform_covariance.shape != (3, 3)
-            or len(poses) != len(covariances)):
-        raise ValueError(f'shapes disagree: transform {transform.shape}, its covariance '
-                         f'{transform_covariance.shape}, poses {poses.shape}, covariances '
-                         f'{covariances.shape}')
+    transform, transform_covariance, poses, covariances = _as_transform_inputs(
+        transform, transform_covariance, poses, covariances, dimension=3, name='poses')
     rotation = rotation_matrix(transform[0])
     pose_jacobian = np.eye(3)
     pose_jacobian[:2, :2] = rotation
@@ -1102,17 +1095,20 @@ def _as_estimates(ids, means, covariances, side):
     return ids.astype(np.int64), means, symmetrised(covariances)
 
 
-def _as_transform_inputs(transform, transform_covariance, means, covariances):
+def _as_transform_inputs(transform, transform_covariance, values, covariances, dimension=2,
+                         name='means'):
+    """The inputs of a transform of estimates (``dimension`` 2: landmark means, 3: poses) as
+    float arrays, their shapes checked."""
     transform = np.asarray(transform, dtype=float)
     transform_covariance = np.asarray(transform_covariance, dtype=float)
-    means = np.asarray(means, dtype=float).reshape(-1, 2)
-    covariances = np.asarray(covariances, dtype=float).reshape(-1, 2, 2)
+    values = np.asarray(values, dtype=float).reshape(-1, dimension)
+    covariances = np.asarray(covariances, dtype=float).reshape(-1, dimension, dimension)
     if (transform.shape != (3,) or transform_covariance.shape != (3, 3)
-            or len(means) != len(covariances)):
+            or len(values) != len(covariances)):
         raise ValueError(f'shapes disagree: transform {transform.shape}, its covariance '
-                         f'{transform_covariance.shape}, means {means.shape}, covariances '
+                         f'{transform_covariance.shape}, {name} {values.shape}, covariances '
                          f'{covariances.shape}')
-    return transform, transform_covariance, means, covariances
+    return transform, transform_covariance, values, covariances
 
 
 def _is_integer(value):
