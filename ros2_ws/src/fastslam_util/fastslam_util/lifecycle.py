@@ -147,8 +147,8 @@ def change_states(client_node, executor, node_names, transitions, timeout_s=30.0
                     check(name)
                 executor.spin_once(timeout_sec=0.05)
             for transition in transitions:
+                state = _call(executor, get, GetState.Request(), deadline, name, check)
                 if transition == 'shutdown':
-                    state = _call(executor, get, GetState.Request(), deadline, name, check)
                     transition_id = SHUTDOWNS.get(state.current_state.label)
                     if transition_id is None:
                         raise TransitionFailed(name, transition, 'no shutdown from state '
@@ -156,7 +156,6 @@ def change_states(client_node, executor, node_names, transitions, timeout_s=30.0
                 else:
                     # Asked only from its start state: a node that is elsewhere (another of
                     # that name answering, say) is named rather than sent a transition.
-                    state = _call(executor, get, GetState.Request(), deadline, name, check)
                     if state.current_state.label != START_STATES[transition]:
                         raise TransitionFailed(name, transition, f'{transition} not asked: '
                                                f'{state.current_state.label}, not '
