@@ -156,8 +156,8 @@ def test_a_late_joiner_gets_the_latest_state(nodes, tmp_path):
     (per entry, by reason) in its status and on /diagnostics."""
     scenario = short_scenario(tmp_path)
     run_over = tmp_path / 'run_over'
-    # ... until two more reports of the robots' health after the run is over
-    during = probe(nodes, 'during', TIMEOUT_S, '/diagnostics', until_file=run_over, then=2)
+    # ... until six more health reports after the run is over (each node's, the broker's too)
+    during = probe(nodes, 'during', TIMEOUT_S, '/diagnostics', until_file=run_over, then=6)
     simulator = start_fleet(nodes, scenario, robot_parameters={
         'robot1': {'max_observation_range_m': 2.0}})  # the sensor sees 4 m
     assert simulator.wait(TIMEOUT_S) == 0, nodes.output(simulator)
@@ -167,11 +167,16 @@ def test_a_late_joiner_gets_the_latest_state(nodes, tmp_path):
     got = probe_result(nodes, late)
     for topic in ('/fleet/fused_landmarks', '/robot1/landmarks', '/robot2/landmarks'):
         assert [m['step'] for m in got[topic]] == [STEPS - 1], topic
-    assert got['/fleet/fused_landmarks'][0]['landmarks'] > 0
     assert len(got['/robot1/path']) == 1 and got['/robot1/path'][0]['poses'] > 100
+    health = [s for message in probe_result(nodes, during)['/diagnostics'] for s in message]
+    # ... the fused map of the broker's last step, as large as the broker says (under load
+    # the broker may hold a robot's estimates back, so its size is read, not assumed)
+    broker = [s for s in health if s['name'] == 'landmark_broker: fusion'][-1]
+    assert broker['values']['step'] == str(STEPS - 1), broker
+    assert got['/fleet/fused_landmarks'][0]['landmarks'] == int(
+        broker['values']['fused landmarks']), broker
 
-    statuses = [s for message in probe_result(nodes, during)['/diagnostics'] for s in message
-                if s['name'] == 'robot1/fastslam: FastSLAM']
+    statuses = [s for s in health if s['name'] == 'robot1/fastslam: FastSLAM']
     warned = [s for s in statuses if s['level'] == WARN and 'rejected' in s['message']]
     assert warned and all('observation_out_of_range' in s['message'] for s in warned)
     final = statuses[-1]['values']
