@@ -138,14 +138,18 @@ def probe_result(nodes, process):
 
 
 def start_fleet(nodes, scenario, robots=ROBOTS, broker=True, robot_parameters=None):
+    """A synchronous fleet whose waits are set as run_scenario sets them (a third and two
+    thirds of a sync timeout, here 12 s): the node defaults of 1 and 2 s run out on a busy
+    machine."""
     if broker:
         start_node(nodes, 'broker', 'landmark_broker', 'landmark_broker', {
-            'use_sim_time': 'true', 'synchronous': 'true', 'allowed_robots': list(robots)})
+            'use_sim_time': 'true', 'synchronous': 'true', 'allowed_robots': list(robots),
+            'sync_wait_timeout_s': 4.0})
     for index, robot in enumerate(robots):
         start_node(nodes, robot, 'fastslam_robot', 'fastslam_node', {
             'use_sim_time': 'true', 'seed': index, 'wait_for_fusion': 'true',
-            'max_prediction_interval_s': 0.0, **(robot_parameters or {}).get(robot, {})},
-            namespace=robot)
+            'max_prediction_interval_s': 0.0, 'fusion_wait_timeout_s': 8.0,
+            **(robot_parameters or {}).get(robot, {})}, namespace=robot)
     return start_node(nodes, 'simulator', 'fastslam_sim', 'world_simulator', {
         'scenario': str(scenario), 'mode': 'synchronous'})
 
