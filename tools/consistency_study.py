@@ -91,6 +91,10 @@ METHODS = {
     'ic_consistent_99': ('inverse_covariance:consistency_gate_probability=0.99',
                          dict(fused_landmark_gate_probability=0.99),
                          'channel filter, both gates (0.99)'),
+    'cusum_10': ('covariance_intersection:disagreement_cusum_limit=10', {},
+                 'default, the broker distrusting a robot that disagrees over time (CUSUM 10)'),
+    'cusum_30': ('covariance_intersection:disagreement_cusum_limit=30', {},
+                 'default, the broker distrusting a robot that disagrees over time (CUSUM 30)'),
     'candidate_ci': ('covariance_intersection:consistency_gate_probability=0.99', dict(
         learn_noise=True, condition_on_fused=True, fused_landmark_gate_probability=0.99),
         'CI, noise learned, covariance given the fused map, both gates (0.99)'),

@@ -80,6 +80,10 @@ PARAMETERS = [
         'others\' beyond this chi-square quantile, and quarantine a robot that disagrees with '
         'the robots it meets until it agrees again; 0 tests nothing',
         float_range=(0.0, 0.999999))),
+    ('disagreement_cusum_limit', DEFAULTS.disagreement_cusum_limit, descriptor(
+        'Distrust (fuse none of the estimates of) a robot whose evidence of disagreeing with '
+        'the other robots over time, the CUSUM of its tests, passes this, until the evidence '
+        'is gone; 0 tests nothing; not with strategy mean', float_range=(0.0, 1e9))),
     ('map_frame', 'map', descriptor('World frame of the estimates (of robots whose start is '
                                     'known)')),
     ('unknown_start_robots', StringList(), descriptor(
@@ -131,6 +135,7 @@ class LandmarkBrokerNode(ManagedNode):
                 strategy=value('strategy'), staleness_timeout_s=value('staleness_timeout_s'),
                 allowed_robots=allowed,
                 consistency_gate_probability=value('consistency_gate_probability'),
+                disagreement_cusum_limit=value('disagreement_cusum_limit'),
                 unknown_start_robots=unknown, fleet_robot=value('fleet_robot')).validate()
             self.broker = LandmarkBroker(config)
             self.set_frames(config, value('map_frame'), value('fleet_frame'))
@@ -432,6 +437,11 @@ class LandmarkBrokerNode(ManagedNode):
         if quarantined:
             health.warn(f'quarantined (disagree with the robots they meet, not fused): '
                         f'{", ".join(quarantined)}')
+        distrusted = self.broker.distrusted
+        if distrusted:
+            health.warn('distrusted (disagree with the others over time, not fused): '
+                        + ', '.join(f'{robot} (evidence {evidence:.1f})'
+                                    for robot, evidence in distrusted.items()))
         held = self.broker.held_back
         if held:
             health.warn('estimates held back (disagree with the others\'): ' + '; '.join(
@@ -451,6 +461,7 @@ class LandmarkBrokerNode(ManagedNode):
                 ('fusion round trip [ms]', float(self.round_trip_ms)),
                 ('synchronous wait timeouts', self.sync_timeouts),
                 ('quarantined robots', quarantined),
+                ('distrusted robots', sorted(distrusted)),
                 ('estimates held back', self.broker.consistency_counts.get('held_back', 0)),
                 ('rejected', rejections.total())):
             health.value(key, value)

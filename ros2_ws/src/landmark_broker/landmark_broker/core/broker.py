@@ -87,7 +87,8 @@ from fastslam_util.rules import symmetrised
 
 from .alignment import AlignmentConfig, AlignmentTracker
 from .channel_filter import ChannelFilter
-from .consistency import agreeing_reports, chi_square_2_quantile, disagreement, quarantine_candidates
+from .consistency import (DisagreementCusum, agreeing_reports, chi_square_2_quantile, disagreement,
+                          quarantine_candidates)
 from .estimates import FusedLandmark, LandmarkReport, read_only_array
 from .fusion import FUSION_STRATEGIES, fuse_covariance_intersection, fuse_mean
 from .validation import (
@@ -122,6 +123,15 @@ class BrokerConfig:
         this chi-square quantile are held back from its fusion, and a robot that disagrees
         with the robots it meets is quarantined (:mod:`.consistency`); 0 tests nothing.
         Default 0.
+    disagreement_cusum_limit : float
+        ``>= 0``: a robot whose evidence of disagreeing with the other robots over time (the
+        CUSUM of its tests, :class:`~.consistency.DisagreementCusum`) passes this is
+        distrusted, none of its estimates fused, until the evidence is gone; 0 tests
+        nothing. Default 0 (docs/consistency.md, "A robot whose map is wrong": 10 never
+        fired on 240 held-out simulated robot-seeds and keeps a robot whose map is 0.5 m off
+        out, but on MRCLAM it distrusted a robot that then lost its way). Not with
+        ``strategy='mean'``, the report's averaging: its covariances bound no error, which
+        the test needs.
     unknown_start_robots : tuple of str
         Robots that report in their own frame, to be aligned (module docstring). Default
         empty: every robot reports in one common frame and nothing is aligned. Non-empty
@@ -146,6 +156,7 @@ class BrokerConfig:
     symmetry_rtol: float = SYMMETRY_RTOL
     max_condition_number: float = MAX_CONDITION_NUMBER
     consistency_gate_probability: float = 0.0
+    disagreement_cusum_limit: float = 0.0
     unknown_start_robots: tuple[str, ...] = ()
     fleet_robot: str = ''
     alignment: AlignmentConfig = AlignmentConfig(correlation='unknown')
@@ -194,6 +205,10 @@ class BrokerConfig:
                 and 0.0 <= self.consistency_gate_probability < 1.0):
             raise InvalidConfigError('consistency_gate_probability',
                                      f'{self.consistency_gate_probability!r} is not in [0, 1)')
+        if not (_is_real(self.disagreement_cusum_limit)
+                and 0.0 <= self.disagreement_cusum_limit < math.inf):
+            raise InvalidConfigError('disagreement_cusum_limit',
+                                     f'{self.disagreement_cusum_limit!r} is not finite and >= 0')
         if not isinstance(self.unknown_start_robots, tuple) or not all(
                 isinstance(robot_id, str) and robot_id for robot_id in self.unknown_start_robots):
             raise InvalidConfigError('unknown_start_robots', f'{self.unknown_start_robots!r} '
@@ -298,7 +313,11 @@ class LandmarkBroker:
         self._agreements = {}  # landmark id -> (key of the reports, Agreement)
         self._held_back = {}  # robot id -> {landmark id: statistic}, of the last fusion
         self._quarantined = set()
-        self._consistency_counts = collections.Counter()  # 'held_back', 'quarantined' events
+        self._consistency_counts = collections.Counter()  # 'held_back', 'quarantined',
+        # 'distrusted' events
+        self._cusum = (DisagreementCusum(config.disagreement_cusum_limit)
+                       if config.disagreement_cusum_limit > 0.0 and config.strategy != 'mean'
+                       else None)
         fleet_robot = config.fleet_frame_robot
         self._alignment = (AlignmentTracker(fleet_robot, config.alignment) if fleet_robot
                            else None)
@@ -328,9 +347,19 @@ class LandmarkBroker:
         return frozenset(self._quarantined)
 
     @property
+    def distrusted(self):
+        """dict of str to float: robots none of whose estimates is fused because they disagreed
+        with the others over time, each with its evidence (``disagreement_cusum_limit``)."""
+        if self._cusum is None:
+            return {}
+        sums = self._cusum.sums
+        return {robot: sums[robot] for robot in sorted(self._cusum.distrusted)}
+
+    @property
     def consistency_counts(self):
         """dict of str to int: ``held_back`` (a robot's estimate of a landmark held back,
-        counted when it starts) and ``quarantined`` (a robot quarantined) since start."""
+        counted when it starts), ``quarantined`` (a robot quarantined) and ``distrusted`` (a
+        robot distrusted) since start."""
         return dict(self._consistency_counts)
 
     @property
@@ -457,6 +486,10 @@ class LandmarkBroker:
         live = self.live_robots(now_s)
         if self._alignment is not None:
             self._align(live)
+        if self._cusum is not None:
+            self._consistency_counts['distrusted'] += len(
+                self._cusum.update(self._fleet_reports, live))
+            live = live - self._cusum.distrusted
         usable = self._consistent(live) if self._gate is not None else None
         fused_map = {}
         for landmark_id in sorted(self._fleet_reports):
@@ -700,6 +733,8 @@ class LandmarkBroker:
         return None
 
     def _drop_reports(self, robot_id):
+        if self._cusum is not None:  # a new robot's reports: no evidence yet
+            self._cusum.forget(robot_id)
         if self._alignment is not None:
             self._alignment.forget_robot(robot_id)
             self._aligned_input = None

@@ -28,6 +28,27 @@ than any robot it disagrees with, is quarantined: none of its estimates is fused
 every landmark it shares agrees with the fused estimate of the others again. A robot whose
 whole map is off (a frame offset, a scaled covariance) disagrees with every robot it
 meets; its partners disagree only with it.
+
+Evidence over time
+------------------
+One test at a time cannot tell a small persistent error from noise: a robot whose whole
+map is 0.5 m off lies inside the robots' bounds at first contact (``T`` about 6 against
+their 0.1), and once fused it has pulled the others towards it. :class:`DisagreementCusum`
+adds the evidence up, per robot, as Page's CUSUM ``S <- max(0, S + T - k)`` over every new
+report of a landmark another robot holds, tested against the others' (a weighted
+covariance intersection, consistent for any weights); ``k = CUSUM_REFERENCE = 4``, beyond
+the chi-square mean of 2 that a consistent robot's ``T`` averages at most. A robot whose
+``S`` passes the limit is distrusted: none of its estimates is fused, and its reports are
+still tested, against the trusted robots (all others if none is), until ``S`` is back at 0,
+with the reference ``RELEASE_REFERENCE = 2`` meanwhile: to be trusted again a robot must
+agree as a consistent one does on average, not merely less than it did (a map 0.5 m off
+whose covariance has grown scores about 2-3, under 4). ``S`` stops at twice the limit, so
+that a robot that agrees again is trusted again within a bounded number of tests, however
+long it disagreed.
+For an exactly consistent robot (``T`` chi-square, 2 dof) ``S`` passes a limit ``h`` about
+once in ``exp(0.398 h)`` tests (Wald's bound: ``0.398`` solves
+``exp(-k theta) = 1 - 2 theta``): once in 150,000 for ``h = 30``; the robots' conservative
+covariances (their ``T`` averages 0.02-0.3) put it further still.
 """
 import dataclasses
 import math
@@ -38,6 +59,8 @@ from .fusion import fuse_covariance_intersection
 
 QUARANTINE_MIN_LANDMARKS = 2
 QUARANTINE_FRACTION = 0.5
+CUSUM_REFERENCE = 4.0  # k of DisagreementCusum (module docstring)
+RELEASE_REFERENCE = 2.0  # k while distrusted: the chi-square mean (module docstring)
 
 
 def chi_square_2_quantile(probability):
@@ -133,3 +156,98 @@ def quarantine_candidates(shared, held):
         if all(fraction[robot] > fraction.get(other, 0.0) for other in partners):
             chosen.add(robot)
     return chosen
+
+
+def disagreement_with_others(mean, covariance, others_means, others_covariances):
+    """``T`` of one estimate against others (n, 2) and (n, 2, 2), as :func:`disagreement`
+    but with the others combined by a covariance intersection of weights proportional to
+    ``1 / trace(P)`` (consistent for any weights, and without the optimisation's cost)."""
+    if len(others_means) == 1:
+        other_mean, other_covariance = others_means[0], others_covariances[0]
+    else:
+        informations = np.linalg.inv(others_covariances)
+        weights = 1.0 / np.trace(others_covariances, axis1=1, axis2=2)
+        weights /= weights.sum()
+        information = np.einsum('i,ijk->jk', weights, informations)
+        other_covariance = np.linalg.inv(information)
+        other_mean = other_covariance @ np.einsum('i,ijk,ik->j', weights, informations,
+                                                  others_means)
+    difference = mean - other_mean
+    return float(difference @ np.linalg.solve(covariance + other_covariance, difference))
+
+
+class DisagreementCusum:
+    """Per robot, the evidence over time that its estimates disagree with the others'
+    (module docstring, "Evidence over time").
+
+    Parameters
+    ----------
+    limit : float
+        ``h``: a robot whose sum passes it is distrusted.
+    """
+
+    def __init__(self, limit):
+        self.limit = limit
+        self._sums = {}  # robot -> S
+        self._tested = {}  # (robot, landmark) -> version of the report last tested
+        self._distrusted = set()
+
+    @property
+    def sums(self):
+        """dict of str to float: each tested robot's ``S``."""
+        return dict(self._sums)
+
+    @property
+    def distrusted(self):
+        """frozenset of str: robots none of whose estimates is to be fused."""
+        return frozenset(self._distrusted)
+
+    def update(self, reports, live):
+        """Test every report not tested yet; return the robots newly distrusted.
+
+        Parameters
+        ----------
+        reports : dict of int to dict of str to LandmarkReport
+            Per landmark, each robot's latest report (in one frame).
+        live : frozenset of str
+            Robots whose reports count.
+
+        Returns
+        -------
+        set of str
+        """
+        trusted = live - self._distrusted
+        for landmark_id in sorted(reports):
+            held = {robot: report for robot, report in reports[landmark_id].items()
+                    if robot in live}
+            if len(held) < 2:
+                continue
+            for robot in sorted(held):
+                report = held[robot]
+                if self._tested.get((robot, landmark_id)) == report.version:
+                    continue
+                others = [o for o in sorted(held) if o != robot and o in trusted] or [
+                    o for o in sorted(held) if o != robot]
+                self._tested[(robot, landmark_id)] = report.version
+                statistic = disagreement_with_others(
+                    report.mean, report.covariance, np.array([held[o].mean for o in others]),
+                    np.array([held[o].covariance for o in others]))
+                reference = (RELEASE_REFERENCE if robot in self._distrusted
+                             else CUSUM_REFERENCE)
+                self._sums[robot] = min(2.0 * self.limit, max(
+                    0.0, self._sums.get(robot, 0.0) + statistic - reference))
+        newly = set()
+        for robot, total in self._sums.items():
+            if total > self.limit and robot not in self._distrusted:
+                newly.add(robot)
+            elif total == 0.0:
+                self._distrusted.discard(robot)
+        self._distrusted |= newly
+        return newly
+
+    def forget(self, robot):
+        """Drop a robot's evidence (a restart: its next reports are a new robot's)."""
+        self._sums.pop(robot, None)
+        self._distrusted.discard(robot)
+        self._tested = {key: version for key, version in self._tested.items()
+                        if key[0] != robot}
