@@ -132,18 +132,21 @@ def stepped_loop(robot_id='robot1'):
     return loop
 
 
-def test_only_the_entries_the_robot_contributed_to_are_applied():
-    loop = stepped_loop()
-    before = loop.slam.landmark_estimates().means.copy()
-    assert loop.apply_fused_map(0, [fused_entry(1, before[0] + 0.05, ('robot1', 'robot2')),
-                                    fused_entry(2, before[1] + 0.05, ('robot2', 'robot3'))])
-    assert loop.fused_applied == 1
-    after = loop.slam.landmark_estimates().means
-    assert not np.allclose(after[0], before[0])
-    other = stepped_loop('robot4')
-    assert other.apply_fused_map(0, [fused_entry(1, before[0] + 0.05, ('robot1', 'robot2'))])
-    assert other.fused_applied == 0
-    np.testing.assert_array_equal(other.slam.landmark_estimates().means, before)
+def test_the_entries_of_landmarks_the_robot_holds_are_applied_whoever_fused_them():
+    """Its own landmarks, whether it contributed or the broker fused them without it (a
+    distrusted robot still takes the others' map); a landmark it never saw is not taken."""
+    for contributors in (('robot1', 'robot2'), ('robot2', 'robot3')):
+        loop = stepped_loop()
+        before = loop.slam.landmark_estimates().means.copy()
+        assert loop.apply_fused_map(0, [fused_entry(1, before[0] + 0.05, contributors),
+                                        fused_entry(7, (3.0, 3.0), ('robot2', 'robot3'))])
+        assert loop.fused_applied == 1, contributors
+        assert not np.allclose(loop.slam.landmark_estimates().means[0], before[0])
+        assert 7 not in loop.slam.landmark_ids
+    blind = make_loop('robot4')  # has seen nothing: untouched
+    blind.add_odometry(1.0, (0.0, 0.0, 0.0))
+    assert blind.apply_fused_map(0, [fused_entry(1, (1.0, 0.0), ('robot1', 'robot2'))])
+    assert blind.fused_applied == 0 and blind.slam.num_landmarks == 0
 
 
 @pytest.mark.parametrize('entry,reason', [

@@ -228,7 +228,11 @@ class RobotLoop:
 
     # -------------------------------------------------------------- fused maps
     def apply_fused_map(self, step, entries):
-        """Take a broker's fused map; apply the entries this robot contributed to.
+        """Take a broker's fused map; apply the entries of the landmarks this robot holds.
+
+        Those it contributed to, and those the broker fused without it (it left the robot
+        out: a robot it distrusts still takes the others' map); a landmark the robot never
+        saw is not taken.
 
         A map of an older step than the last one taken, or with any invalid entry, is
         dropped whole (``fused_out_of_order``, ``fused_<reason>``); one the filter refuses
@@ -264,7 +268,8 @@ class RobotLoop:
             self.reject('fused_' + error.reason, error)
             return False
         self.fused_step = step
-        mine = [entry for entry in entries if self.robot_id in entry[4]]
+        held = set(self.slam.landmark_ids.tolist())
+        mine = [entry for entry in entries if entry[0] in held or self.robot_id in entry[4]]
         if mine:
             ids, means, covariances, counts, _ = zip(*mine)
             try:
