@@ -53,7 +53,8 @@ def field(offset=(0.0, 0.0), ids=range(1, 7), noise=0.0, rng=None):
 
 
 def test_a_robot_whose_map_is_offset_is_quarantined_and_its_partners_kept():
-    broker = LandmarkBroker(BrokerConfig(consistency_gate_probability=0.99))
+    broker = LandmarkBroker(BrokerConfig(consistency_gate_probability=0.99,
+                                         disagreement_cusum_limit=0.0))
     rng = np.random.default_rng(4)
     report(broker, 'a', 1, field(ids=range(1, 5), noise=0.02, rng=rng))
     report(broker, 'b', 1, field(ids=range(3, 7), noise=0.02, rng=rng))
@@ -74,7 +75,8 @@ def test_a_robot_whose_map_is_offset_is_quarantined_and_its_partners_kept():
 
 
 def test_without_the_gate_nothing_is_held_back():
-    broker = LandmarkBroker(BrokerConfig(consistency_gate_probability=0.0))
+    broker = LandmarkBroker(BrokerConfig(consistency_gate_probability=0.0,
+                                         disagreement_cusum_limit=0.0))
     report(broker, 'a', 1, field())
     report(broker, 'c', 1, field(offset=(0.5, 0.0)))
     fused = broker.fuse(1.0)
@@ -83,7 +85,8 @@ def test_without_the_gate_nothing_is_held_back():
 
 
 def test_held_back_estimates_are_counted_once_while_they_disagree():
-    broker = LandmarkBroker(BrokerConfig(consistency_gate_probability=0.99))
+    broker = LandmarkBroker(BrokerConfig(consistency_gate_probability=0.99,
+                                         disagreement_cusum_limit=0.0))
     for step in (1, 2, 3):
         report(broker, 'a', step, {7: np.array([1.0, 1.0])})
         report(broker, 'b', step, {7: np.array([1.5, 1.0])})

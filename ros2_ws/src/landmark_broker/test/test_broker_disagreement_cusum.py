@@ -56,9 +56,9 @@ def test_honest_robots_are_never_distrusted():
     assert broker.consistency_counts.get('distrusted', 0) == 0
 
 
-@pytest.mark.parametrize('config', [BrokerConfig(),
-                                    BrokerConfig(strategy='mean', disagreement_cusum_limit=10.0)],
-                         ids=['the default: no limit', 'the report\'s averaging'])
+@pytest.mark.parametrize('config', [BrokerConfig(disagreement_cusum_limit=0.0),
+                                    BrokerConfig(strategy='mean')],
+                         ids=['without a limit', 'the report\'s averaging'])
 def test_without_a_limit_or_with_the_reports_averaging_nothing_is_tested(config):
     broker = LandmarkBroker(config)
     fused = run(broker, 50, np.random.default_rng(3), offsets={'c': (0.5, 0.0)})
@@ -66,11 +66,11 @@ def test_without_a_limit_or_with_the_reports_averaging_nothing_is_tested(config)
     assert any('c' in landmark.contributors for landmark in fused.values())
 
 
-def test_a_limit_of_10_distrusts_a_robot_whose_map_is_offset_and_no_other():
-    """A limit of 10 with covariances stated twice too large, as the robots state theirs
-    (landmark NEES about 1): the honest robots stay trusted over 9,000 tests; a map 0.5 m
-    off is distrusted within a step."""
-    broker = LandmarkBroker(BrokerConfig(disagreement_cusum_limit=10.0))
+def test_the_default_distrusts_a_robot_whose_map_is_offset_and_no_other():
+    """The default limit (10) with covariances stated twice too large, as the robots state
+    theirs (landmark NEES about 1): the honest robots stay trusted over 9,000 tests; a map
+    0.5 m off is distrusted within a step."""
+    broker = LandmarkBroker(BrokerConfig())
     rng = np.random.default_rng(3)
     run(broker, 600, rng, stated=2.0)
     assert broker.distrusted == {}
