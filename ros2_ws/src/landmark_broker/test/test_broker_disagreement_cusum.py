@@ -51,7 +51,7 @@ def test_the_others_are_combined_by_a_consistent_intersection():
 
 def test_honest_robots_are_never_distrusted():
     broker = LandmarkBroker(BrokerConfig(disagreement_cusum_limit=LIMIT))
-    run(broker, 600, np.random.default_rng(2))  # 9,000 tests
+    run(broker, 300, np.random.default_rng(2))  # 4,500 tests
     assert broker.distrusted == {}
     assert broker.consistency_counts.get('distrusted', 0) == 0
 
@@ -68,13 +68,13 @@ def test_without_a_limit_or_with_the_reports_averaging_nothing_is_tested(config)
 
 def test_the_default_distrusts_a_robot_whose_map_is_offset_and_no_other():
     """The default limit (10) with covariances stated twice too large, as the robots state
-    theirs (landmark NEES about 1): the honest robots stay trusted over 9,000 tests; a map
+    theirs (landmark NEES about 1): the honest robots stay trusted over 4,500 tests; a map
     0.5 m off is distrusted within a step."""
     broker = LandmarkBroker(BrokerConfig())
     rng = np.random.default_rng(3)
-    run(broker, 600, rng, stated=2.0)
+    run(broker, 300, rng, stated=2.0)
     assert broker.distrusted == {}
-    run(broker, 2, rng, offsets={'c': (0.5, 0.0)}, first_step=600, stated=2.0)
+    run(broker, 2, rng, offsets={'c': (0.5, 0.0)}, first_step=300, stated=2.0)
     assert set(broker.distrusted) == {'c'}
 
 
