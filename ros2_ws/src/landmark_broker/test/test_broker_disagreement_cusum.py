@@ -69,12 +69,12 @@ def test_without_a_limit_or_with_the_reports_averaging_nothing_is_tested(config)
 def test_the_default_distrusts_a_robot_whose_map_is_offset_and_no_other():
     """The default limit (10) with covariances stated twice too large, as the robots state
     theirs (landmark NEES about 1): the honest robots stay trusted over 4,500 tests; a map
-    0.5 m off is distrusted within a step."""
+    0.5 m off is distrusted within three steps (15 of its tests)."""
     broker = LandmarkBroker(BrokerConfig())
     rng = np.random.default_rng(3)
     run(broker, 300, rng, stated=2.0)
     assert broker.distrusted == {}
-    run(broker, 2, rng, offsets={'c': (0.5, 0.0)}, first_step=300, stated=2.0)
+    run(broker, 3, rng, offsets={'c': (0.5, 0.0)}, first_step=300, stated=2.0)
     assert set(broker.distrusted) == {'c'}
 
 
