@@ -35,14 +35,15 @@ class NodeUnderTest:
 
     def __init__(self, node, map_topic, status_name):
         self.node, self.status_name = node, status_name
-        self.map_steps, self.health = [], []
+        self.map_steps, self.health, self.messages = [], [], []  # values; (level, message)
         node.create_subscription(LandmarkEstimateArray, map_topic,
                                  lambda msg: self.map_steps.append(msg.step), LATEST_QOS)
         node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, QOS)
 
     def on_diagnostics(self, msg):
-        self.health += [{kv.key: kv.value for kv in status.values} for status in msg.status
-                        if status.name == self.status_name]
+        mine = [status for status in msg.status if status.name == self.status_name]
+        self.health += [{kv.key: kv.value for kv in status.values} for status in mine]
+        self.messages += [(status.level[0], status.message) for status in mine]
 
     def wait(self, condition):
         """Spin until ``condition()`` holds (True) or TIMEOUT_S has passed (False)."""

@@ -92,13 +92,12 @@ METHODS = {
                          dict(fused_landmark_gate_probability=0.99),
                          'channel filter, both gates (0.99)'),
     'trusting': ('covariance_intersection:disagreement_cusum_limit=0', {},
-                 'default without the test over time: the broker trusting every robot (the '
-                 'default until the test was)'),
+                 'the default, named for comparisons with the test over time: the broker '
+                 'trusting every robot'),
     'cusum_2': ('covariance_intersection:disagreement_cusum_limit=2', {},
                 'default, the broker distrusting a robot that disagrees over time (CUSUM 2)'),
     'cusum_10': ('covariance_intersection:disagreement_cusum_limit=10', {},
-                 'the default: the broker distrusting a robot that disagrees over time (CUSUM '
-                 '10)'),
+                 'default, the broker distrusting a robot that disagrees over time (CUSUM 10)'),
     'cusum_30': ('covariance_intersection:disagreement_cusum_limit=30', {},
                  'default, the broker distrusting a robot that disagrees over time (CUSUM 30)'),
     'candidate_ci': ('covariance_intersection:consistency_gate_probability=0.99', dict(

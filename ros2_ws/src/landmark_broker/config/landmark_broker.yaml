@@ -23,8 +23,9 @@
     consistency_gate_probability: 0.0
     # Distrust (fuse none of the estimates of) a robot whose evidence of disagreeing with the other
     # robots over time (the CUSUM of its tests, docs/consistency.md) passes this, until the
-    # evidence is gone (diagnostics: distrusted robots). 0: test nothing; not with strategy mean.
-    disagreement_cusum_limit: 10.0
+    # evidence is gone (diagnostics: distrusted robots). 0: test nothing (it also shuts out a robot
+    # restarted from a wrong start); never with strategy mean.
+    disagreement_cusum_limit: 0.0
     map_frame: "map"                    # frame of the estimates of robots whose start is known
     # Robots whose start is unknown (docs/fusion.md, "Alignment"): each reports in its own frame
     # <robot>/map and is aligned into the fleet frame from the landmarks it shares with the fleet

@@ -56,9 +56,9 @@ def test_honest_robots_are_never_distrusted():
     assert broker.consistency_counts.get('distrusted', 0) == 0
 
 
-@pytest.mark.parametrize('config', [BrokerConfig(disagreement_cusum_limit=0.0),
-                                    BrokerConfig(strategy='mean')],
-                         ids=['without a limit', 'the report\'s averaging'])
+@pytest.mark.parametrize('config', [BrokerConfig(),
+                                    BrokerConfig(strategy='mean', disagreement_cusum_limit=10.0)],
+                         ids=['the default: no limit', 'the report\'s averaging'])
 def test_without_a_limit_or_with_the_reports_averaging_nothing_is_tested(config):
     broker = LandmarkBroker(config)
     fused = run(broker, 50, np.random.default_rng(3), offsets={'c': (0.5, 0.0)})
@@ -66,11 +66,11 @@ def test_without_a_limit_or_with_the_reports_averaging_nothing_is_tested(config)
     assert any('c' in landmark.contributors for landmark in fused.values())
 
 
-def test_the_default_distrusts_a_robot_whose_map_is_offset_and_no_other():
-    """The default limit (10) with covariances stated twice too large, as the robots state
-    theirs (landmark NEES about 1): the honest robots stay trusted over 4,500 tests; a map
-    0.5 m off is distrusted within three steps (15 of its tests)."""
-    broker = LandmarkBroker(BrokerConfig())
+def test_a_limit_of_10_distrusts_a_robot_whose_map_is_offset_and_no_other():
+    """A limit of 10 with covariances stated twice too large, as the robots state theirs
+    (landmark NEES about 1): the honest robots stay trusted over 4,500 tests; a map 0.5 m
+    off is distrusted within three steps (15 of its tests)."""
+    broker = LandmarkBroker(BrokerConfig(disagreement_cusum_limit=10.0))
     rng = np.random.default_rng(3)
     run(broker, 300, rng, stated=2.0)
     assert broker.distrusted == {}
@@ -143,3 +143,16 @@ def test_a_restarted_robot_starts_without_evidence():
 def test_a_bad_limit_is_refused(limit):
     with pytest.raises(InvalidConfigError, match='disagreement_cusum_limit'):
         BrokerConfig(disagreement_cusum_limit=limit).validate()
+
+
+def test_a_trusted_robot_is_not_judged_by_a_distrusted_one():
+    """Once c is distrusted, b's landmarks that only c shares do not add to b's evidence."""
+    broker = LandmarkBroker(BrokerConfig(disagreement_cusum_limit=LIMIT))
+    rng = np.random.default_rng(6)
+    run(broker, 10, rng, offsets={'c': (0.3, 0.0)})
+    assert set(broker.distrusted) == {'c'}
+    for step in range(10, 60):  # b and c alone share landmark 8
+        report(broker, 'b', step, [8], rng)
+        report(broker, 'c', step, [8], rng, (0.3, 0.0))
+        broker.fuse(float(step))
+    assert set(broker.distrusted) == {'c'}

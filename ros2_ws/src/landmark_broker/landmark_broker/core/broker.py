@@ -127,11 +127,11 @@ class BrokerConfig:
         ``>= 0``: a robot whose evidence of disagreeing with the other robots over time (the
         CUSUM of its tests, :class:`~.consistency.DisagreementCusum`) passes this is
         distrusted, none of its estimates fused, until the evidence is gone; 0 tests
-        nothing. Default 10 (docs/consistency.md, "A robot whose map is wrong": it never
-        fired on 240 held-out simulated robot-seeds, keeps a robot whose map is 0.5 m off
-        out, and leaves MRCLAM Dataset 7 as it was on average); fitted to the robots'
-        conservative covariances. Not with ``strategy='mean'``, the report's averaging: its
-        covariances bound no error, which the test needs.
+        nothing. Default 0 (docs/consistency.md, "A robot whose map is wrong": 10 never
+        fired on 240 held-out simulated robot-seeds and keeps a robot whose map is 0.5 m off
+        out, but it also keeps out a robot that restarted from a wrong start, which only the
+        fleet's map would have brought back). Not with ``strategy='mean'``, the report's
+        averaging: its covariances bound no error, which the test needs.
     unknown_start_robots : tuple of str
         Robots that report in their own frame, to be aligned (module docstring). Default
         empty: every robot reports in one common frame and nothing is aligned. Non-empty
@@ -156,7 +156,7 @@ class BrokerConfig:
     symmetry_rtol: float = SYMMETRY_RTOL
     max_condition_number: float = MAX_CONDITION_NUMBER
     consistency_gate_probability: float = 0.0
-    disagreement_cusum_limit: float = 10.0
+    disagreement_cusum_limit: float = 0.0
     unknown_start_robots: tuple[str, ...] = ()
     fleet_robot: str = ''
     alignment: AlignmentConfig = AlignmentConfig(correlation='unknown')

@@ -35,11 +35,12 @@ One test at a time cannot tell a small persistent error from noise: a robot whos
 map is 0.5 m off lies inside the robots' bounds at first contact (``T`` about 6 against
 their 0.1), and once fused it has pulled the others towards it. :class:`DisagreementCusum`
 adds the evidence up, per robot, as Page's CUSUM ``S <- max(0, S + T - k)`` over every new
-report of a landmark another robot holds, tested against the others' (a weighted
+report of a landmark another trusted robot holds, tested against those (a weighted
 covariance intersection, consistent for any weights); ``k = CUSUM_REFERENCE = 4``, beyond
 the chi-square mean of 2 that a consistent robot's ``T`` averages at most. A robot whose
 ``S`` passes the limit is distrusted: none of its estimates is fused, and its reports are
-still tested, against the trusted robots (all others if none is), until ``S`` is back at 0,
+still tested, against the trusted robots (all others if none is: two robots that disagree
+are both distrusted until they agree), until ``S`` is back at 0,
 with the reference ``RELEASE_REFERENCE = 2`` meanwhile: to be trusted again a robot must
 agree as a consistent one does on average, not merely less than it did (a map 0.5 m off
 whose covariance has grown scores about 2-3, under 4). ``S`` stops at twice the limit, so
@@ -226,8 +227,11 @@ class DisagreementCusum:
                 report = held[robot]
                 if self._tested.get((robot, landmark_id)) == report.version:
                     continue
-                others = [o for o in sorted(held) if o != robot and o in trusted] or [
-                    o for o in sorted(held) if o != robot]
+                others = [o for o in sorted(held) if o != robot and o in trusted]
+                if not others:
+                    if robot in trusted:  # a trusted robot is not judged by distrusted ones
+                        continue
+                    others = [o for o in sorted(held) if o != robot]
                 self._tested[(robot, landmark_id)] = report.version
                 statistic = disagreement_with_others(
                     report.mean, report.covariance, np.array([held[o].mean for o in others]),
