@@ -4,7 +4,8 @@ are not; a distrusted robot that agrees again is fused again."""
 import numpy as np
 import pytest
 from landmark_broker.core.broker import BrokerConfig, LandmarkBroker
-from landmark_broker.core.consistency import DisagreementCusum, disagreement_with_others
+from landmark_broker.core.consistency import (DisagreementCusum, disagreement,
+                                              trace_weighted_intersection)
 from landmark_broker.core.validation import InvalidConfigError
 
 COV = 0.01 * np.eye(2)
@@ -37,12 +38,14 @@ def test_the_others_are_combined_by_a_consistent_intersection():
     """Against one other robot the test is that robot's own; against several, the weighted
     intersection's covariance bounds the actual spread of its mean (independent others)."""
     mean, other = np.array([0.3, 0.0]), np.array([0.0, 0.0])
-    assert disagreement_with_others(mean, COV, other[None], COV[None]) == pytest.approx(
+    assert disagreement(mean, COV, other[None], COV[None],
+                        trace_weighted_intersection) == pytest.approx(
         0.09 / 0.02)
     rng = np.random.default_rng(1)
-    draws = np.array([disagreement_with_others(
+    draws = np.array([disagreement(
         rng.multivariate_normal([0.0, 0.0], COV), COV,
-        rng.multivariate_normal([0.0, 0.0], COV, size=3), np.tile(COV, (3, 1, 1)))
+        rng.multivariate_normal([0.0, 0.0], COV, size=3), np.tile(COV, (3, 1, 1)),
+        trace_weighted_intersection)
         for _ in range(4000)])
     # honest and independent: the difference's covariance is COV + COV / 3, the test's
     # COV + COV (the intersection of three equal ones): T averages 4/3, under chi-square's 2

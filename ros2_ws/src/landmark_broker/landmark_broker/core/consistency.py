@@ -56,7 +56,7 @@ import math
 
 import numpy as np
 
-from .fusion import fuse_covariance_intersection
+from .fusion import fuse_covariance_intersection, information_form, moment_form
 
 QUARANTINE_MIN_LANDMARKS = 2
 QUARANTINE_FRACTION = 0.5
@@ -69,16 +69,26 @@ def chi_square_2_quantile(probability):
     return -2.0 * math.log(1.0 - probability)
 
 
-def disagreement(mean, covariance, others_means, others_covariances):
+def disagreement(mean, covariance, others_means, others_covariances,
+                 intersection=fuse_covariance_intersection):
     """``T = d^T (P + P_others)^-1 d`` of one estimate against the covariance intersection of
-    others (n, 2) and (n, 2, 2)."""
+    others (n, 2) and (n, 2, 2): ``intersection(means, covariances)`` gives (mean, covariance)
+    (default the determinant-minimising one; :func:`trace_weighted_intersection`)."""
     if len(others_means) == 1:
         other_mean, other_covariance = others_means[0], others_covariances[0]
     else:
-        other_mean, other_covariance = fuse_covariance_intersection(others_means,
-                                                                    others_covariances)
+        other_mean, other_covariance = intersection(others_means, others_covariances)
     difference = mean - other_mean
     return float(difference @ np.linalg.solve(covariance + other_covariance, difference))
+
+
+def trace_weighted_intersection(means, covariances):
+    """Covariance intersection with weights proportional to ``1 / trace(P)``: consistent for
+    any weights, without the optimisation's cost. (mean (2,), covariance (2, 2))"""
+    information, information_vector = information_form(means, covariances)
+    weights = 1.0 / np.trace(covariances, axis1=1, axis2=2)
+    weights /= weights.sum()
+    return moment_form(np.einsum('n,nij->ij', weights, information), weights @ information_vector)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -159,24 +169,6 @@ def quarantine_candidates(shared, held):
     return chosen
 
 
-def disagreement_with_others(mean, covariance, others_means, others_covariances):
-    """``T`` of one estimate against others (n, 2) and (n, 2, 2), as :func:`disagreement`
-    but with the others combined by a covariance intersection of weights proportional to
-    ``1 / trace(P)`` (consistent for any weights, and without the optimisation's cost)."""
-    if len(others_means) == 1:
-        other_mean, other_covariance = others_means[0], others_covariances[0]
-    else:
-        informations = np.linalg.inv(others_covariances)
-        weights = 1.0 / np.trace(others_covariances, axis1=1, axis2=2)
-        weights /= weights.sum()
-        information = np.einsum('i,ijk->jk', weights, informations)
-        other_covariance = np.linalg.inv(information)
-        other_mean = other_covariance @ np.einsum('i,ijk,ik->j', weights, informations,
-                                                  others_means)
-    difference = mean - other_mean
-    return float(difference @ np.linalg.solve(covariance + other_covariance, difference))
-
-
 class DisagreementCusum:
     """Per robot, the evidence over time that its estimates disagree with the others'
     (module docstring, "Evidence over time").
@@ -233,9 +225,9 @@ class DisagreementCusum:
                         continue
                     others = [o for o in sorted(held) if o != robot]
                 self._tested[(robot, landmark_id)] = report.version
-                statistic = disagreement_with_others(
+                statistic = disagreement(
                     report.mean, report.covariance, np.array([held[o].mean for o in others]),
-                    np.array([held[o].covariance for o in others]))
+                    np.array([held[o].covariance for o in others]), trace_weighted_intersection)
                 reference = (RELEASE_REFERENCE if robot in self._distrusted
                              else CUSUM_REFERENCE)
                 self._sums[robot] = min(2.0 * self.limit, max(
