@@ -90,13 +90,18 @@ FULL = {'scenarios': 'paper_two_robots,four_robots,eight_robots', 'particles': 1
 QUICK = {'scenarios': 'paper_two_robots', 'particles': 20, 'round_trips': 200, 'steps': 100}
 PING_TOPIC, PONG_TOPIC = '/bench_floor/ping', '/bench_floor/pong'
 WARM_UP_ROUND_TRIPS = 20
+RESEND_AFTER_S, MAX_RESENDS = 1.0, 30
 CORES = len(os.sched_getaffinity(0))
 CORE_FOLDERS = ('/fastslam_robot/core/', '/landmark_broker/core/', '/fastslam_sim/core/')
 
 
 def ping_pong(role, count):
     """One side of the floor's ping-pong (run in its own process by :func:`dds_round_trip`),
-    its node set up, spun and shut down as the protocol floor's (tools/protocol_floor.py)."""
+    its node set up, spun and shut down as the protocol floor's (tools/protocol_floor.py).
+
+    A ping whose echo has not come back within ``RESEND_AFTER_S`` is sent again: the pong's
+    echo publisher can match the ping's reader after the first pings went out (discovery is
+    not symmetric), and the ping would wait for ever for an echo that was never delivered."""
     from fastslam_msgs.msg import RobotStatus
     from fastslam_util.qos import reliable_keep_last
 
@@ -107,20 +112,27 @@ def ping_pong(role, count):
         echo = node.create_publisher(RobotStatus, PONG_TOPIC, qos)
         node.create_subscription(RobotStatus, PING_TOPIC,
                                  lambda msg: (echo.publish(msg), received.append(msg.step)), qos)
-        protocol_floor.spin_until(executor, lambda: len(received) >= count)
+        protocol_floor.spin_until(executor, lambda: received and received[-1] == count - 1)
     else:
         ping = node.create_publisher(RobotStatus, PING_TOPIC, qos)
         node.create_subscription(RobotStatus, PONG_TOPIC, lambda msg: received.append(msg.step),
                                  qos)
         protocol_floor.spin_until(executor, lambda: ping.get_subscription_count() >= 1
                                   and node.count_publishers(PONG_TOPIC) >= 1)
-        times = []
+        times, resent = [], 0
         for step in range(count):
             msg = RobotStatus(robot_id='bench', step=step)
             started = time.perf_counter()
             ping.publish(msg)
-            protocol_floor.spin_until(executor, lambda: received and received[-1] == step)
+            while not protocol_floor.spin_until(
+                    executor, lambda: received and received[-1] == step, RESEND_AFTER_S):
+                resent += 1
+                if resent > MAX_RESENDS:
+                    sys.exit(f'ping-pong: no echo after {MAX_RESENDS} resends')
+                ping.publish(msg)
             times.append(time.perf_counter() - started)
+        if resent:
+            print(f'ping-pong: {resent} pings sent again', file=sys.stderr)
         print(1e3 * np.median(times[WARM_UP_ROUND_TRIPS:]), flush=True)
     protocol_floor.finish(node, executor)  # the last echo acknowledged before the pong exits
 
@@ -132,9 +144,12 @@ def dds_round_trip(env, count):
     pong = subprocess.Popen([*command, 'pong', total], env=env)
     try:
         ping = subprocess.run([*command, 'ping', total], env=env, check=True,
-                              capture_output=True, text=True, timeout=300)
-    finally:
+                              stdout=subprocess.PIPE, text=True, timeout=300)
         pong.wait(timeout=30)
+    finally:
+        if pong.poll() is None:
+            pong.kill()
+            pong.wait()
     return float(ping.stdout.strip().splitlines()[-1])
 
 

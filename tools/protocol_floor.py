@@ -70,14 +70,19 @@ def start_node(name):
     return node, executor
 
 
-def spin_until(executor, condition):
-    """Spin until ``condition()``; exit on a stop signal that a blocked process holds."""
+def spin_until(executor, condition, timeout_s=None):
+    """Spin until ``condition()`` (True) or ``timeout_s`` has passed (False); exit on a stop
+    signal that a blocked process holds."""
     from fastslam_util.node import SPIN_TIMEOUT_S
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
     while not condition():
+        if deadline is not None and time.monotonic() > deadline:
+            return False
         executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         stopped = STOP_SIGNALS & signal.sigpending()  # blocked in robots and broker
         if stopped:
             sys.exit(128 + min(stopped))  # stopped before the last step
+    return True
 
 
 def finish(node, executor, until_stopped=False):
