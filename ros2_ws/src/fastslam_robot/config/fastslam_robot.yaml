@@ -43,7 +43,8 @@
     outlier_gate_recovery: 0
     # Learn factors on the observation and the motion noise from landmarks seen again through the
     # odometry (docs/consistency.md); a factor departs from 1 (the noise as told above) only once
-    # the data reject the told value. status: observation_noise_factor, motion_noise_factor.
+    # the data reject the told value. status: observation_noise_factor, motion_noise_factor. The
+    # reported covariance takes a larger motion noise at its estimate at once (/diagnostics).
     learn_noise: false
     seed: 0                              # seed of the filter's random generator (runs are reproducible)
 

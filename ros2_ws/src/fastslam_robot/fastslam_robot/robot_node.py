@@ -102,7 +102,9 @@ def _parameter_table(defaults: FastSlamConfig):
         ('learn_noise', defaults.learn_noise, descriptor(
             'Learn factors on the observation and motion noise from landmarks seen again '
             'through the odometry; a factor departs from 1 only once the data reject the told '
-            'noise (status: observation_noise_factor, motion_noise_factor)')),
+            'noise (status: observation_noise_factor, motion_noise_factor); the reported '
+            'covariance takes a larger motion noise at its estimate at once (diagnostics: '
+            'motion noise factor in the covariance)')),
         ('fused_landmark_gate_probability', defaults.fused_landmark_gate_probability,
          descriptor('joint_correction: leave out a fused landmark that disagrees with the '
                     'robot\'s other fused landmarks beyond this chi-square quantile (counted as '
@@ -640,6 +642,8 @@ class FastSlamNode(ManagedNode):
                 ('broker wait timeouts', self.broker_wait_timeouts),
                 ('observation noise factor', self.slam.noise_scales[0] if self.slam else 1.0),
                 ('motion noise factor', self.slam.noise_scales[1] if self.slam else 1.0),
+                ('motion noise factor in the covariance',
+                 self.slam.error_motion_scale if self.slam else 1.0),
                 ('degenerate weight recoveries', self.degenerate_recoveries),
                 ('rejected', self.rejections.total())):
             health.value(key, value)

@@ -4,8 +4,9 @@ import math
 import numpy as np
 import pytest
 from fastslam_robot.core import FastSlam, FastSlamConfig, Observations
-from fastslam_robot.core.noise_learning import (MIN_FACTOR, ControlLog, NoiseLearner,
-                                                factor_in_use)
+from fastslam_robot.core.noise_learning import (MAX_ERROR_MOTION_FACTOR, MIN_FACTOR,
+                                                ControlLog, NoiseLearner,
+                                                error_motion_factor, factor_in_use)
 from fastslam_robot.core.robot_loop import RobotLoop
 
 TOLD_R = np.diag([1e-4, 1e-5])
@@ -120,6 +121,53 @@ def test_the_factor_in_use_replaces_the_told_only_outside_its_interval():
     assert factor_in_use(0.3, 0.1, 10) == pytest.approx(0.3 + 2.228 * 0.1)
     assert factor_in_use(3.0, 0.9, 2) == 1.0  # 3 standard errors, but 2 dof: t = 4.30
     assert factor_in_use(math.nan, 0.1, 5) == factor_in_use(2.0, math.nan, 5) == 1.0
+
+
+def learn_until(controls, sightings, steps):
+    """The learner's estimate after each of the first ``steps`` steps."""
+    learner, estimates = NoiseLearner((0.0, -4.0, 0.0), TOLD_R), []
+    for control, (ids, xy) in list(zip(controls, sightings))[:steps]:
+        learner.add_controls([control])
+        estimates.append(learner.observe(ids, xy, np.tile(TOLD_Q, (len(ids), 1, 1))))
+    return estimates
+
+
+def test_the_covariance_takes_a_larger_motion_noise_long_before_the_particles_do():
+    """Told half the motion noise's standard deviation in the report's world, the particles
+    keep the told noise for most of a run (the data do not reject it yet: test above); the
+    error model takes the estimate from its first pairs on."""
+    for seed in range(4):
+        estimates = learn_until(*circle_run(seed, 4.0, 1.0), 250)
+        late = estimates[100:]
+        assert all(e.error_motion_scale >= e.motion_scale for e in estimates)
+        assert np.mean([e.error_motion_scale for e in late]) > 2.0, seed
+        assert np.mean([e.motion_scale for e in late]) < 2.0, seed
+
+
+def test_the_error_models_factor_is_the_larger_one_and_capped():
+    assert error_motion_factor(1.0, 2.5) == 2.5
+    assert error_motion_factor(1.0, 0.4) == error_motion_factor(1.0, -7.0) == 1.0
+    assert error_motion_factor(0.3, 0.2) == 0.3  # the particles' factor when the data say less
+    assert error_motion_factor(3.0, 2.0) == 3.0
+    assert error_motion_factor(1.0, 50.0) == MAX_ERROR_MOTION_FACTOR
+    assert error_motion_factor(1.0, math.nan) == 1.0
+
+
+def test_a_larger_error_motion_noise_changes_the_covariance_and_no_particle():
+    config = FastSlamConfig(num_particles=30, motion_noise=tuple(map(tuple, TOLD_R)),
+                            observation_noise=tuple(map(tuple, TOLD_Q))).validate()
+    filters = [FastSlam(config, np.random.default_rng(5)) for _ in range(3)]
+    filters[1].set_noise_scales(1.0, 1.0, 4.0)
+    filters[2].set_noise_scales(1.0, 1.0, 0.5)  # not larger: nothing changes
+    controls, sightings = circle_run(4, 4.0, 1.0, steps=80)
+    for control, (ids, xy) in zip(controls, sightings):
+        for slam in filters:
+            slam.step(control, Observations(ids=ids, xy=xy))
+    np.testing.assert_array_equal(filters[1].poses, filters[0].poses)
+    np.testing.assert_array_equal(filters[2].pose_estimate()[1], filters[0].pose_estimate()[1])
+    told, larger = (np.trace(slam.pose_estimate()[1][:2, :2]) for slam in filters[:2])
+    assert larger > 1.5 * told
+    assert (filters[1].error_motion_scale, filters[0].error_motion_scale) == (4.0, 1.0)
 
 
 def test_noise_scales_of_one_change_nothing_and_others_equal_a_filter_told_so():

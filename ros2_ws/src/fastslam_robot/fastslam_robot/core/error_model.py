@@ -203,13 +203,15 @@ class ErrorModel:
 
     # -- what the filter does ------------------------------------------------------
 
-    def predict(self, control, motion_noise):
+    def predict(self, control, motion_noise, process_noise=None):
         """One control ``(d [m], dth [rad])`` at the reference pose (composed until the update),
         with noise ``R(u)`` given as its ``(r00, r01, r11)`` entries.
 
         ``e_x <- F e_x + V v`` with ``F = d(eqs. 1-3)/d pose = I + (-d s, d c, 0) e_th^T``
         and ``V = d(eqs. 1-3)/d v = [[c, 0], [s, 0], [0, 1]]`` at the reference heading. The
-        particles' pose spread moves alike (it is what the filter's gain sees at the update).
+        particles' pose spread moves alike with ``motion_noise`` (the noise the particles were
+        drawn with: what the filter's gain sees at the update); the error takes
+        ``process_noise`` when given (a larger noise learned than the particles use).
         """
         distance, rotation = float(control[0]), float(control[1])
         x, y, heading = self._reference
@@ -217,8 +219,11 @@ class ErrorModel:
         a, b = -distance * s, distance * c
         r00, r01, r11 = motion_noise
         noise = (c * c * r00, c * s * r00, c * r01, s * s * r00, s * r01, r11)  # V R V^T
-        self._process_noise = _moved(self._process_noise, a, b, noise)
         self._spread = _moved(self._spread, a, b, noise)
+        if process_noise is not None:
+            r00, r01, r11 = process_noise
+            noise = (c * c * r00, c * s * r00, c * r01, s * s * r00, s * r01, r11)
+        self._process_noise = _moved(self._process_noise, a, b, noise)
         ta, tb = self._transition
         self._transition = [ta + a, tb + b]  # F_2 F_1 adds the (a, b) columns
         self._motion_pending = True

@@ -289,14 +289,25 @@ class FastSlam:
         """(float, float): the factors in use on the observation and the motion noise."""
         return self._observation_noise.scale, self._motion_scale
 
-    def set_noise_scales(self, observation_scale, motion_scale):
+    @property
+    def error_motion_scale(self):
+        """float: the factor on the motion noise in the error model (the reported covariance)."""
+        return self._motion_scale * (self._error_motion_ratio or 1.0)
+
+    def set_noise_scales(self, observation_scale, motion_scale, error_motion_scale=None):
         """Use the configured noise times these factors from now on: every observation's
         covariance (its own, or Q) times ``observation_scale``, ``R(u)`` times
         ``motion_scale`` (what :class:`~fastslam_robot.core.noise_learning.NoiseLearner`
-        learns). The error model follows."""
+        learns). The error model follows, with ``R(u)`` times ``error_motion_scale`` if that
+        is given and larger (a motion noise the data point to but do not yet establish: the
+        reported covariance takes it, the particles do not)."""
         config = self._config
         self._observation_noise = ObservationNoise(config.observation_noise, observation_scale)
         self._motion_scale = float(motion_scale)
+        self._error_motion_ratio = (
+            float(error_motion_scale) / self._motion_scale
+            if error_motion_scale is not None and error_motion_scale > self._motion_scale
+            else None)
         (r00, r01), (r10, r11) = np.asarray(config.motion_noise, dtype=float).tolist()
         beta = self._motion_scale
         self._motion_noise = (beta * r00, beta * 0.5 * (r01 + r10), beta * r11)  # R (00, 01, 11)
@@ -714,7 +725,9 @@ class FastSlam:
         self._moments = None
         noise_terms = self._motion_noise_of(distance, rotation)
         if self._error is not None:
-            self._error.predict((distance, rotation), noise_terms)
+            ratio = self._error_motion_ratio
+            self._error.predict((distance, rotation), noise_terms,
+                                None if ratio is None else tuple(ratio * v for v in noise_terms))
         if self._proposal is None:
             noise = self._rng.standard_normal((self.num_particles, 2))
             l11, l21, l22 = (self._motion_factor if self._motion_noise_terms is None

@@ -49,6 +49,15 @@ told value only once the told value lies outside its 95 % interval (about two st
 errors): a larger noise is taken at its estimate, a smaller one at the upper end of its
 interval, so that what the data cannot decide stays as told and the filter errs, if at
 all, towards caution.
+
+The reported covariance does not wait for that: the error model takes the motion noise at the
+larger of the factor in use and the estimate (capped at ``MAX_ERROR_MOTION_FACTOR``), from the
+first estimate on. Told too little motion noise, a robot's covariance would otherwise stay
+overconfident for the hundreds of steps its motion factor takes to become significant, and
+the damage is done by then; told the truth, a chance estimate above 1 makes the covariance a
+little cautious and changes no particle (a larger motion noise in the particles themselves
+costs accuracy: told twice the motion noise's standard deviation, the default filter's pose
+error grew by about 30 % on four_robots; docs/consistency.md).
 """
 import dataclasses
 import math
@@ -63,6 +72,9 @@ DEFAULT_LAGS = 7
 PAIR_GATE = 13.8155  # chi-square quantile 0.999, 2 dof
 MIN_FACTOR = 0.01
 GATE_AFTER_PAIRS = 200  # pairs taken before the gate applies (it needs an estimate)
+# The error model's motion factor at most (the estimate from the first pairs ranges over
+# -30 to 20 when the truth is 1 to 4; a cap keeps one wild start from swamping the covariance).
+MAX_ERROR_MOTION_FACTOR = 10.0
 DEFAULT_BLOCK_CONTROLS = 64
 
 
@@ -146,6 +158,9 @@ class NoiseEstimate:
     ----------
     observation_scale, motion_scale : float
         The factors in use (1 where the data do not reject the told noise).
+    error_motion_scale : float
+        The factor on the motion noise in the error model (the reported covariance): the
+        larger of ``motion_scale`` and the estimate, at most ``MAX_ERROR_MOTION_FACTOR``.
     observation_estimate, motion_estimate : float
         The maximum-likelihood factors (NaN before any pair).
     observation_error, motion_error : float
@@ -156,6 +171,7 @@ class NoiseEstimate:
 
     observation_scale: float = 1.0
     motion_scale: float = 1.0
+    error_motion_scale: float = 1.0
     observation_estimate: float = math.nan
     motion_estimate: float = math.nan
     observation_error: float = math.nan
@@ -177,6 +193,14 @@ def factor_in_use(estimate, error, dof):
     if estimate + half_width < 1.0:
         return max(estimate + half_width, MIN_FACTOR)
     return 1.0
+
+
+def error_motion_factor(motion_scale, estimate):
+    """The error model's factor on the motion noise: the larger of the factor in use and the
+    estimate (module docstring), at most ``MAX_ERROR_MOTION_FACTOR``."""
+    if not math.isfinite(estimate):
+        return motion_scale
+    return max(motion_scale, min(estimate, MAX_ERROR_MOTION_FACTOR))
 
 
 def _student_t_975(dof):
@@ -338,8 +362,10 @@ class NoiseLearner:
             errors = tuple(math.sqrt(max(v, 0.0)) for v in np.diag(variance))
         (q, beta), (q_error, beta_error) = factors.tolist(), errors
         dof = blocks - 1
+        motion_scale = factor_in_use(beta, beta_error, dof)
         return NoiseEstimate(observation_scale=factor_in_use(q, q_error, dof),
-                             motion_scale=factor_in_use(beta, beta_error, dof),
+                             motion_scale=motion_scale,
+                             error_motion_scale=error_motion_factor(motion_scale, beta),
                              observation_estimate=q, motion_estimate=beta,
                              observation_error=q_error, motion_error=beta_error, pairs=pairs)
 

@@ -210,7 +210,8 @@ class RobotLoop:
         if kept.has_covariance is not None:
             covariances[kept.has_covariance] = kept.covariances[kept.has_covariance]
         estimate = self.noise.observe(kept.ids, kept.xy, covariances)
-        self.slam.set_noise_scales(estimate.observation_scale, estimate.motion_scale)
+        self.slam.set_noise_scales(estimate.observation_scale, estimate.motion_scale,
+                                   estimate.error_motion_scale)
 
     def predict_ahead(self):
         """With no set waiting, predict on odometry alone once it runs
