@@ -144,6 +144,20 @@ def test_the_covariance_takes_a_larger_motion_noise_long_before_the_particles_do
         assert np.mean([e.motion_scale for e in late]) < 2.0, seed
 
 
+def test_a_noisier_sensor_than_told_is_taken_within_the_first_steps_a_sharper_one_later():
+    """Before three blocks (130 steps) give the sensor factor's standard error, the cautious
+    one from the information decides, and only for a noisier sensor than told."""
+    for seed in range(3):
+        noisier = learn_until(*circle_run(seed, 1.0, 4.0), 30)[-1]
+        assert math.isnan(noisier.motion_error)  # before the blocks
+        assert noisier.observation_scale == noisier.observation_estimate > 3.0, seed
+        told = learn_until(*circle_run(seed, 1.0, 1.0), 120)
+        assert all(e.observation_scale == 1.0 for e in told), seed
+        sharper = learn_until(*circle_run(seed, 1.0, 0.25), 120)
+        assert all(e.observation_scale == 1.0 for e in sharper), seed
+        assert learn(*circle_run(seed, 1.0, 0.25)).observation_scale < 0.5, seed
+
+
 def test_the_error_models_factor_is_the_larger_one_and_capped():
     assert error_motion_factor(1.0, 2.5) == 2.5
     assert error_motion_factor(1.0, 0.4) == error_motion_factor(1.0, -7.0) == 1.0

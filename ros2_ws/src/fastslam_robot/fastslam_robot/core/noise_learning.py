@@ -50,7 +50,16 @@ errors): a larger noise is taken at its estimate, a smaller one at the upper end
 interval, so that what the data cannot decide stays as told and the filter errs, if at
 all, towards caution.
 
-The reported covariance does not wait for that: the error model takes the motion noise at the
+The sensor's factor is known far sooner: its pairs (a landmark seen at two neighbouring
+steps) are nearly independent, so before the blocks give its standard error, the one from
+the information (times ``EARLY_OBSERVATION_ERROR_ALLOWANCE`` and the factor) decides whether
+the sensor is noisier than told, and a filter told half the sensor's standard deviation
+takes the factor within its first 10-20 steps instead of the 130 that three blocks take. A
+smaller noise waits for the blocks: told too much of both, a sharp sensor taken early
+against a motion noise still as told made the particles' weights degenerate (pose RMSE
+0.165 against 0.141 m, four_robots seeds 100-109).
+
+The reported covariance does not wait for the motion's factor either: the error model takes the motion noise at the
 larger of the factor in use and the estimate (capped at ``MAX_ERROR_MOTION_FACTOR``), from the
 first estimate on. Told too little motion noise, a robot's covariance would otherwise stay
 overconfident for the hundreds of steps its motion factor takes to become significant, and
@@ -72,6 +81,11 @@ DEFAULT_LAGS = 7
 PAIR_GATE = 13.8155  # chi-square quantile 0.999, 2 dof
 MIN_FACTOR = 0.01
 GATE_AFTER_PAIRS = 200  # pairs taken before the gate applies (it needs an estimate)
+# Before the blocks give the sensor factor's standard error, it is this many times the one the
+# information gives at the told noise, times the factor (the error grows with the noise):
+# against the blocks' later, the information's was 2-7 times too small when told half.
+EARLY_OBSERVATION_ERROR_ALLOWANCE = 2.0
+EARLY_OBSERVATION_DOF = 30  # the early interval's t quantile (hundreds of pairs: about normal)
 # The error model's motion factor at most (the estimate from the first pairs ranges over
 # -30 to 20 when the truth is 1 to 4; a cap keeps one wild start from swamping the covariance).
 MAX_ERROR_MOTION_FACTOR = 10.0
@@ -164,7 +178,8 @@ class NoiseEstimate:
     observation_estimate, motion_estimate : float
         The maximum-likelihood factors (NaN before any pair).
     observation_error, motion_error : float
-        Their standard errors (NaN before two blocks).
+        Their standard errors (NaN before three blocks; the observation's, before then, the
+        cautious one from the information).
     pairs : int
         Pairs of sightings taken.
     """
@@ -362,7 +377,13 @@ class NoiseLearner:
             errors = tuple(math.sqrt(max(v, 0.0)) for v in np.diag(variance))
         (q, beta), (q_error, beta_error) = factors.tolist(), errors
         dof = blocks - 1
-        motion_scale = factor_in_use(beta, beta_error, dof)
+        if not math.isfinite(q_error) and q > 1.0:
+            # Before the blocks: a larger sensor noise from the information, made cautious
+            # (module docstring); its pairs are nearly independent, the motion's are not.
+            q_error = (EARLY_OBSERVATION_ERROR_ALLOWANCE * max(q, 1.0)
+                       * math.sqrt(max(np.linalg.inv(self._information)[0, 0], 0.0)))
+            dof = EARLY_OBSERVATION_DOF
+        motion_scale = factor_in_use(beta, beta_error, blocks - 1)
         return NoiseEstimate(observation_scale=factor_in_use(q, q_error, dof),
                              motion_scale=motion_scale,
                              error_motion_scale=error_motion_factor(motion_scale, beta),
