@@ -79,7 +79,11 @@ from .models import wrap_angle
 # Earlier sightings of a landmark that a new one is paired with: this many back, 1, 2, 4, ...
 DEFAULT_LAGS = 7
 PAIR_GATE = 13.8155  # chi-square quantile 0.999, 2 dof
-MIN_FACTOR = 0.01
+# A factor in use is never below this (half the told standard deviation). On real data the
+# pairs understate the noise: MRCLAM's sightings of a landmark at neighbouring steps share
+# much of their error, the learner found 0.03-0.1 of the fitted sensor variance, and a filter
+# that took it lost robot1 (2.4-2.8 m pose RMSE, Dataset 7, seeds 0-1; docs/consistency.md).
+MIN_FACTOR = 0.25
 GATE_AFTER_PAIRS = 200  # pairs taken before the gate applies (it needs an estimate)
 # Before the blocks give the sensor factor's standard error, it is this many times the one the
 # information gives at the told noise, times the factor (the error grows with the noise):
@@ -198,8 +202,8 @@ def factor_in_use(estimate, error, dof):
     """The factor a filter uses: 1 (the told noise) unless 1 lies outside the 95 % interval
     ``estimate +- t error`` (``t`` of Student's distribution with ``dof`` degrees of
     freedom, those of the error); then the estimate if the noise is larger, the interval's
-    upper end if it is smaller, but not below ``MIN_FACTOR`` (no noise at all would leave the
-    filter's updates singular)."""
+    upper end if it is smaller, but not below ``MIN_FACTOR`` (a filter told too much noise
+    can trust its data at most twice as much as told)."""
     if not (math.isfinite(estimate) and math.isfinite(error)) or dof < 1:
         return 1.0
     half_width = _student_t_975(dof) * error
