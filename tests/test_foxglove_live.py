@@ -75,7 +75,13 @@ async def receive_live(port, topics, deadline_s=120.0):
     async with connection as ws:
         assert ws.subprotocol == 'foxglove.sdk.v1'
         while set(decoded) != set(topics):
-            frame = await asyncio.wait_for(ws.recv(), max(0.1, end - time.monotonic()))
+            # Checked at every frame: a topic that keeps sending would otherwise keep a
+            # missing one waiting for ever.
+            left = end - time.monotonic()
+            if left <= 0:
+                raise TimeoutError(f'after {deadline_s} s: advertised {sorted(channels)}, '
+                                   f'decoded {sorted(decoded)}, wanted {sorted(topics)}')
+            frame = await asyncio.wait_for(ws.recv(), left)
             if isinstance(frame, str):
                 message = json.loads(frame)
                 if message['op'] == 'advertise':

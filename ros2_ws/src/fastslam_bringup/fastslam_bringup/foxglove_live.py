@@ -88,10 +88,17 @@ class FoxgloveBridge:
 
     def forward(self, topic, channel, latched, raw):
         data = bytes(raw)
+        first = False
         if latched:
             with self.lock:
+                first = topic not in self.latched
                 self.latched[topic] = data
         channel.log(data)
+        if first:
+            # Once more a little later: a client whose subscription was on its way when the
+            # first message came (its resend found nothing yet) would miss it for good. A
+            # client that got it gets the same state twice.
+            threading.Timer(RESEND_DELAY_S, channel.log, (data,)).start()
 
     @property
     def port(self):
