@@ -55,6 +55,11 @@ def subscription_qos(publishers):
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+def _log_later(channel, data):
+    """Send ``data`` on ``channel`` once RESEND_DELAY_S has passed (a latched message again)."""
+    threading.Timer(RESEND_DELAY_S, channel.log, (data,)).start()
+
+
 class FoxgloveBridge:
     """Forwards raw ROS 2 messages to Foxglove channels (ROS-free but for the node given)."""
 
@@ -84,7 +89,7 @@ class FoxgloveBridge:
             last = self.latched.get(topic)
             channel = self.channels.get(topic, (None,))[0]
         if last is not None and channel is not None:
-            threading.Timer(RESEND_DELAY_S, channel.log, (last,)).start()
+            _log_later(channel, last)
 
     def forward(self, topic, channel, latched, raw):
         data = bytes(raw)
@@ -98,7 +103,7 @@ class FoxgloveBridge:
             # Once more a little later: a client whose subscription was on its way when the
             # first message came (its resend found nothing yet) would miss it for good. A
             # client that got it gets the same state twice.
-            threading.Timer(RESEND_DELAY_S, channel.log, (data,)).start()
+            _log_later(channel, data)
 
     @property
     def port(self):

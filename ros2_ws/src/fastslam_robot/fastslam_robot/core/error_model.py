@@ -217,12 +217,10 @@ class ErrorModel:
         x, y, heading = self._reference
         c, s = math.cos(heading), math.sin(heading)
         a, b = -distance * s, distance * c
-        r00, r01, r11 = motion_noise
-        noise = (c * c * r00, c * s * r00, c * r01, s * s * r00, s * r01, r11)  # V R V^T
+        noise = _motion_noise_in_pose(c, s, motion_noise)
         self._spread = _moved(self._spread, a, b, noise)
         if process_noise is not None:
-            r00, r01, r11 = process_noise
-            noise = (c * c * r00, c * s * r00, c * r01, s * s * r00, s * r01, r11)
+            noise = _motion_noise_in_pose(c, s, process_noise)
         self._process_noise = _moved(self._process_noise, a, b, noise)
         ta, tb = self._transition
         self._transition = [ta + a, tb + b]  # F_2 F_1 adds the (a, b) columns
@@ -708,6 +706,13 @@ def _fill_outside(covariance, known, rows, cross, pose_inverse):
     covariance[landmark_rows[:, None], rows] = through_pose
     covariance[rows[:, None], landmark_rows] = through_pose.T
     covariance[rows[:, None], rows] = symmetrised(covariance[rows[:, None], rows])  # exactly
+
+
+def _motion_noise_in_pose(c, s, motion_noise):
+    """``V R V^T`` for ``V = [[c, 0], [s, 0], [0, 1]]`` and ``R`` as ``(r00, r01, r11)``; as
+    ``(xx, xy, xth, yy, yth, thth)``."""
+    r00, r01, r11 = motion_noise
+    return (c * c * r00, c * s * r00, c * r01, s * s * r00, s * r01, r11)
 
 
 def _moved(covariance, a, b, noise):

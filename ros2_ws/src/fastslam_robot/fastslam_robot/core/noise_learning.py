@@ -59,9 +59,9 @@ smaller noise waits for the blocks: told too much of both, a sharp sensor taken 
 against a motion noise still as told made the particles' weights degenerate (pose RMSE
 0.165 against 0.141 m, four_robots seeds 100-109).
 
-The reported covariance does not wait for the motion's factor either: the error model takes the motion noise at the
-larger of the factor in use and the estimate (capped at ``MAX_ERROR_MOTION_FACTOR``), from the
-first estimate on. Told too little motion noise, a robot's covariance would otherwise stay
+The reported covariance does not wait for the motion's factor either: the error model takes
+the motion noise at the larger of the factor in use and the estimate (capped at
+``MAX_ERROR_MOTION_FACTOR``), from the first estimate on. Told too little motion noise, a robot's covariance would otherwise stay
 overconfident for the hundreds of steps its motion factor takes to become significant, and
 the damage is done by then; told the truth, a chance estimate above 1 makes the covariance a
 little cautious and changes no particle (a larger motion noise in the particles themselves
@@ -380,15 +380,15 @@ class NoiseLearner:
             variance = inverse @ spread @ inverse * blocks / (blocks - 1)
             errors = tuple(math.sqrt(max(v, 0.0)) for v in np.diag(variance))
         (q, beta), (q_error, beta_error) = factors.tolist(), errors
-        dof = blocks - 1
+        dof = observation_dof = blocks - 1
         if not math.isfinite(q_error) and q > 1.0:
             # Before the blocks: a larger sensor noise from the information, made cautious
             # (module docstring); its pairs are nearly independent, the motion's are not.
-            q_error = (EARLY_OBSERVATION_ERROR_ALLOWANCE * max(q, 1.0)
+            q_error = (EARLY_OBSERVATION_ERROR_ALLOWANCE * q
                        * math.sqrt(max(np.linalg.inv(self._information)[0, 0], 0.0)))
-            dof = EARLY_OBSERVATION_DOF
-        motion_scale = factor_in_use(beta, beta_error, blocks - 1)
-        return NoiseEstimate(observation_scale=factor_in_use(q, q_error, dof),
+            observation_dof = EARLY_OBSERVATION_DOF
+        motion_scale = factor_in_use(beta, beta_error, dof)
+        return NoiseEstimate(observation_scale=factor_in_use(q, q_error, observation_dof),
                              motion_scale=motion_scale,
                              error_motion_scale=error_motion_factor(motion_scale, beta),
                              observation_estimate=q, motion_estimate=beta,
