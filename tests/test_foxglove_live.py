@@ -15,6 +15,8 @@ import struct
 import textwrap
 import time
 
+from types import SimpleNamespace
+
 import pytest
 from fastslam_bringup.launcher import executable
 
@@ -75,16 +77,19 @@ async def receive_live(port, topics, deadline_s=120.0):
     async with connection as ws:
         assert ws.subprotocol == 'foxglove.sdk.v1'
         while set(decoded) != set(topics):
-            # Checked at every frame: a topic that keeps sending would otherwise keep a
+            # Bounded at every frame: a topic that keeps sending would otherwise keep a
             # missing one waiting for ever.
-            left = end - time.monotonic()
-            if left <= 0:
+            try:
+                frame = await asyncio.wait_for(ws.recv(), max(end - time.monotonic(), 0.0))
+            except TimeoutError:
                 raise TimeoutError(f'after {deadline_s} s: advertised {sorted(channels)}, '
-                                   f'decoded {sorted(decoded)}, wanted {sorted(topics)}')
-            frame = await asyncio.wait_for(ws.recv(), left)
+                                   f'decoded {sorted(decoded)}, wanted {sorted(topics)}') from None
             if isinstance(frame, str):
                 message = json.loads(frame)
-                if message['op'] == 'advertise':
+                if message['op'] == 'unadvertise':  # the app then forgets those channels
+                    gone = set(message['channelIds'])
+                    channels = {t: c for t, c in channels.items() if c['id'] not in gone}
+                if message['op'] == 'advertise':  # the app subscribes to the topics it shows
                     for channel in message['channels']:
                         if channel['topic'] in topics and channel['topic'] not in channels:
                             channels[channel['topic']] = channel
@@ -111,7 +116,12 @@ def test_a_foxglove_client_decodes_the_live_custom_messages(nodes, ros_env):
     port = free_port()
     nodes.start('foxglove_live', [executable('fastslam_bringup', 'foxglove_live'),
                                   '--ros-args', '-p', f'port:={port}'])
-    channels, decoded = asyncio.run(receive_live(port, ['/robot1/status', '/robot1/landmarks']))
+    try:
+        channels, decoded = asyncio.run(
+            receive_live(port, ['/robot1/status', '/robot1/landmarks']))
+    except TimeoutError as error:
+        raise AssertionError(f'{error}\nfoxglove_live:\n{nodes.output("foxglove_live")}\n'
+                             f'fake_robot:\n{nodes.output("fake_robot")}') from None
     for topic, name in [('/robot1/status', 'fastslam_msgs/msg/RobotStatus'),
                         ('/robot1/landmarks', 'fastslam_msgs/msg/LandmarkEstimateArray')]:
         channel = channels[topic]
@@ -128,6 +138,80 @@ def test_a_foxglove_client_decodes_the_live_custom_messages(nodes, ros_env):
     assert (estimate.landmark_id, estimate.x, estimate.y) == (3, 1.5, -2.25)
     assert list(estimate.covariance) == [0.01, 0.0, 0.0, 0.02]
     assert list(estimate.contributing_robots) == ['robot1']
+
+
+class GraphOfOneTopic:
+    """What FoxgloveBridge asks of its node, without DDS: one topic with one publisher; the
+    raw subscription's callback is kept, for the test to hand it a message."""
+
+    def __init__(self, topic, msgtype):
+        from rclpy.qos import QoSProfile
+        self.topic, self.msgtype, self.qos = topic, msgtype, QoSProfile(depth=10)
+        self.callbacks = {}
+
+    def get_topic_names_and_types(self):
+        return [(self.topic, [self.msgtype])]
+
+    def get_publishers_info_by_topic(self, topic):
+        return [SimpleNamespace(qos_profile=self.qos)]
+
+    def create_subscription(self, cls, topic, callback, qos, raw):
+        self.callbacks[topic] = callback
+        return callback
+
+    def get_logger(self):
+        return SimpleNamespace(info=print, warning=print)
+
+
+async def next_op(ws, op, timeout_s=10.0):
+    while True:
+        frame = await asyncio.wait_for(ws.recv(), timeout_s)
+        if isinstance(frame, str) and json.loads(frame)['op'] == op:
+            return json.loads(frame)
+
+
+def test_a_refused_subscription_gets_the_channel_advertised_again():
+    """foxglove-sdk refuses a subscription that comes before it has recorded the channel's
+    advertisement to that client (foxglove_live's docstring); the bridge hears of it from
+    the SDK's log and advertises the channel again, under a new id, which the client takes."""
+    from fastslam_bringup.foxglove_live import FoxgloveBridge
+    topic = '/robot1/status'
+    graph = GraphOfOneTopic(topic, 'fastslam_msgs/msg/RobotStatus')
+    bridge = FoxgloveBridge(graph, '127.0.0.1', 0)
+    bridge.discover()
+
+    async def client():
+        async with websockets.connect(f'ws://127.0.0.1:{bridge.port}',
+                                      subprotocols=['foxglove.sdk.v1']) as ws:
+            [first] = (await next_op(ws, 'advertise'))['channels']
+            # A subscription the SDK refuses: what it logs is what the bridge listens for.
+            unknown = first['id'] + 1000
+            await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                {'id': 1, 'channelId': unknown}]}))
+            assert 'Unknown channel ID' in (await next_op(ws, 'status'))['message']
+            assert bridge.refused == {unknown}
+            bridge.discover()  # not a channel of the bridge's: nothing happens
+            bridge.subscription_refused(first['id'])  # as if the race had refused this one
+            bridge.discover()
+            assert (await next_op(ws, 'unadvertise'))['channelIds'] == [first['id']]
+            [again] = (await next_op(ws, 'advertise'))['channels']
+            assert again['id'] != first['id']
+            assert {k: v for k, v in again.items() if k != 'id'} == {
+                k: v for k, v in first.items() if k != 'id'}
+            await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                {'id': 2, 'channelId': again['id']}]}))
+            end = time.monotonic() + 10.0
+            while not bridge.channels[topic].has_sinks() and time.monotonic() < end:
+                await asyncio.sleep(0.01)
+            graph.callbacks[topic](b'\x00\x01\x00\x00raw cdr')
+            frame = await asyncio.wait_for(ws.recv(), 10.0)
+            assert struct.unpack_from('<BI', frame) == (1, 2) and frame[13:] == (
+                b'\x00\x01\x00\x00raw cdr')
+
+    try:
+        asyncio.run(client())
+    finally:
+        bridge.close()
 
 
 def test_the_shipped_views_show_topics_a_run_publishes():

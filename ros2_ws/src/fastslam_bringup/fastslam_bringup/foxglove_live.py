@@ -12,8 +12,16 @@ are picked up as they appear. A latched topic's last message (a map, a path, the
 map: transient local, published when it changes) is sent again to each client that
 subscribes, as a late ROS subscriber gets it. A client connects with the WebSocket
 subprotocol foxglove.sdk.v1 (what the Foxglove app offers).
+
+foxglove-sdk 0.30.3 sends a new channel's advertisement to a client before it records the
+channel as advertised to that client: a client that subscribes in between (seen on a busy
+machine) is refused with "Unknown channel ID" and, like the Foxglove app, does not ask again.
+The SDK logs the refusal (through Python's logging); the bridge then advertises that channel
+again, under a new id, at its next look for topics.
 """
 import importlib
+import logging
+import re
 import sys
 import threading
 
@@ -34,7 +42,8 @@ LIVE_PARAMETERS = [
                                            float_range=(0.05, 3600.0))),
 ]
 QUEUE_DEPTH = 50
-RESEND_DELAY_S = 0.2  # after a client subscribes: its subscription is then in place
+SDK_CLIENT_LOGGER = 'foxglove.websocket.connected_client'
+REFUSED_SUBSCRIPTION = re.compile(r'attempted to subscribe to unknown channel: (\d+)')
 
 
 def message_class(msgtype):
@@ -55,13 +64,24 @@ def subscription_qos(publishers):
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
-def _log_later(channel, data):
-    """Send ``data`` on ``channel`` once RESEND_DELAY_S has passed (a latched message again)."""
-    threading.Timer(RESEND_DELAY_S, channel.log, (data,)).start()
+class _RefusedSubscriptions(logging.Handler):
+    """Hands the ids of channels the SDK refused a subscription to over to the bridge."""
+
+    def __init__(self, bridge):
+        super().__init__()
+        self.bridge = bridge
+
+    def emit(self, record):
+        match = REFUSED_SUBSCRIPTION.search(record.getMessage())
+        if match:
+            self.bridge.subscription_refused(int(match.group(1)))
 
 
 class FoxgloveBridge:
-    """Forwards raw ROS 2 messages to Foxglove channels (ROS-free but for the node given)."""
+    """Forwards raw ROS 2 messages to Foxglove channels (ROS-free but for the node given).
+
+    The SDK is never called with ``self.lock`` held: the SDK calls back into the bridge (a
+    subscription, a log record) while holding locks of its own."""
 
     def __init__(self, node, host, port, topics=()):
         import foxglove
@@ -70,9 +90,12 @@ class FoxgloveBridge:
         self.node = node
         self.wanted = set(topics)
         self.typestore = typestore_with_workspace_types()
-        self.channels = {}  # topic -> (foxglove channel, subscription)
+        self.channels = {}  # topic -> foxglove channel
+        self.schemas = {}  # topic -> (type name, ros2msg definition)
+        self.subscriptions = {}  # topic -> raw ROS subscription
         self.skipped = {}  # topic -> why it is not served
         self.latched = {}  # topic -> last raw message, of latched topics
+        self.refused = set()  # ids of channels a client was refused a subscription to
         self.lock = threading.Lock()
         bridge = self
 
@@ -80,30 +103,56 @@ class FoxgloveBridge:
             def on_subscribe(self, client, channel):
                 bridge.resend_latched(channel.topic)
 
+        self.refusals = _RefusedSubscriptions(self)
+        logging.getLogger(SDK_CLIENT_LOGGER).addHandler(self.refusals)
         self.server = foxglove.start_server(name='fastslam', host=host, port=port,
                                             server_listener=Listener())
 
+    def subscription_refused(self, channel_id):
+        with self.lock:
+            self.refused.add(channel_id)
+
     def resend_latched(self, topic):
-        """Send a latched topic's last message again (to a client that just subscribed)."""
+        """Send a latched topic's last message again (to a client that just subscribed).
+
+        The server calls this once the client's subscription is in place, so nothing falls
+        between: a message that comes later goes to the client from :meth:`forward`."""
         with self.lock:
             last = self.latched.get(topic)
-            channel = self.channels.get(topic, (None,))[0]
+            channel = self.channels.get(topic)
         if last is not None and channel is not None:
-            _log_later(channel, last)
+            channel.log(last)
 
-    def forward(self, topic, channel, latched, raw):
+    def forward(self, topic, latched, raw):
         data = bytes(raw)
-        first = False
         if latched:
             with self.lock:
                 first = topic not in self.latched
                 self.latched[topic] = data
-        channel.log(data)
-        if first:
-            # Once more a little later: a client whose subscription was on its way when the
-            # first message came (its resend found nothing yet) would miss it for good. A
-            # client that got it gets the same state twice.
-            _log_later(channel, data)
+            if first:
+                self.node.get_logger().info(f'{topic}: first message ({len(data)} bytes), '
+                                            'sent again to each client that subscribes')
+        self.channels[topic].log(data)
+
+    def open_channel(self, topic):
+        name, schema = self.schemas[topic]
+        channel = self.foxglove.Channel(
+            topic, schema=self.foxglove.Schema(name=name, encoding='ros2msg', data=schema.encode()),
+            message_encoding='cdr')
+        with self.lock:
+            self.channels[topic] = channel
+
+    def advertise_refused_again(self):
+        """Close each channel a client was refused and open it again (a new advertisement)."""
+        with self.lock:
+            refused, self.refused = self.refused, set()
+        for topic in [topic for topic, channel in self.channels.items() if channel.id() in refused]:
+            self.channels[topic].close()
+            self.open_channel(topic)
+            self.node.get_logger().warning(
+                f'{topic}: a client was refused its subscription (it came before the SDK had '
+                f'recorded the advertisement); advertised again as channel '
+                f'{self.channels[topic].id()}')
 
     @property
     def port(self):
@@ -114,6 +163,8 @@ class FoxgloveBridge:
         return self.typestore.generate_msgdef(msgtype, ros_version=2)[0]
 
     def discover(self):
+        """Serve the graph's new topics (and advertise again the channels clients were refused)."""
+        self.advertise_refused_again()
         for topic, types in self.node.get_topic_names_and_types():
             if topic in self.channels or topic in self.skipped:
                 continue
@@ -132,21 +183,16 @@ class FoxgloveBridge:
                 self.skipped[topic] = f'{types[0]}: {error}'
                 self.node.get_logger().warning(f'not serving {topic}: {self.skipped[topic]}')
                 continue
-            channel = self.foxglove.Channel(
-                topic, schema=self.foxglove.Schema(name=types[0], encoding='ros2msg',
-                                                   data=schema.encode()),
-                message_encoding='cdr')
+            self.schemas[topic] = (types[0], schema)
+            self.open_channel(topic)
             qos = subscription_qos(publishers)
             latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
-            with self.lock:
-                self.channels[topic] = (channel, None)
-            subscription = self.node.create_subscription(
-                cls, topic, lambda raw, t=topic, c=channel, l=latched: self.forward(t, c, l, raw),
-                qos, raw=True)
-            self.channels[topic] = (channel, subscription)
+            self.subscriptions[topic] = self.node.create_subscription(
+                cls, topic, lambda raw, t=topic, l=latched: self.forward(t, l, raw), qos, raw=True)
             self.node.get_logger().info(f'serving {topic} ({types[0]})')
 
     def close(self):
+        logging.getLogger(SDK_CLIENT_LOGGER).removeHandler(self.refusals)
         self.server.stop()
 
 
