@@ -1,7 +1,7 @@
 """Estimate the odometry and measurement noise of an MRCLAM dataset against its ground truth.
 
     python tools/estimate_mrclam_noise.py [DATASET_DIR] [--write | --write-to FILE]
-        [--fit-span A,B | --fit-until-s S]
+        [--fit-span A,B | --fit-until-s S] [--reference slam [--passes N]]
 
 Prints the figures behind ros2_ws/src/fastslam_mrclam/config/mrclam.yaml and, with --write,
 rewrites that file with them (its comments say how each value was chosen). DATASET_DIR
@@ -41,6 +41,11 @@ Measurements
     as import_mrclam lays it), or in its first S seconds. Fitting on one part (e.g.
     ``--fit-span 0,0.5``) and evaluating on another is how the figures are checked to
     transfer. Every figure printed (and written) is then of that part.
+--reference slam
+    Without the ground truth: the odometry and timing corrections are fitted against the
+    fleet's own SLAM estimates (poses and final map) instead of Vicon and the survey,
+    starting from none and iterating (:func:`self_calibrate`); the noise is kept from the
+    shipped file (NOISE_KEYS). Needs the workspace (``source setup_env.bash``).
 How the filter does with these figures: ``offline_run --mrclam`` (docs/mrclam.md).
 """
 import argparse
@@ -75,6 +80,30 @@ RANGE_BINS_M = np.arange(0.0, 10.0, 1.0)
 MIN_BIN_COUNT = 50
 LAGS_S = np.round(np.arange(0.0, 0.41, 0.02), 2)  # candidate lags behind the commands [s]
 FIT_WINDOW_S = 1.0
+# --reference slam: where the first pass starts, before anything is fitted (a user's first
+# guess): no odometry or timing correction.
+FIRST_GUESS = dict(odometry_lag_s=0.0, turn_speed_scale=1.0, straight_speed_scale=1.0,
+                   turn_rate_scale=1.0, measurement_delay_s=0.0)
+# The noise is not fitted against a SLAM estimate: the estimate's own error (~0.1 m, slowly
+# varying) swamps the odometry's drift over the windows (~2 cm over 5 s), and residuals of
+# measurements the estimate was fitted to understate the camera's noise (Dataset 7's first
+# half, four passes: along-track variance 40 times Vicon's fit, range std 0.015 + 0.029 r m
+# against 0.065 + 0.025 r). It stays the shipped file's: properties of the robots' odometry
+# and camera, measured once against Vicon (docs/mrclam.md).
+NOISE_KEYS = {'measurement_noise': ('range_std_m', 'range_std_per_m', 'bearing_std_rad'),
+              'fastslam_node': ('motion_noise', 'motion_noise_per_m', 'motion_noise_per_rad')}
+NOISE_KEPT = """\
+  # The noise values of this file (range_std_m, range_std_per_m, bearing_std_rad and
+  # fastslam_node's motion_noise*) are not fitted here: properties of the robots' camera and
+  # odometry, fitted once against Vicon (tools/estimate_mrclam_noise.py --fit-span 0,0.5 on
+  # Dataset 7). The residual figures in the comments are against the SLAM estimates.
+"""
+SLAM_PASSES = 8
+# How much farther than a pass's fit the next pass's corrections move: the speed scales move
+# slowly (a third of the way a pass from none), twice as far converges from either side;
+# doubled, the lag and the turn rate swing (Dataset 7, from no lag and from 0.4 s).
+RELAXATION = dict(odometry_lag_s=1.0, turn_speed_scale=2.0, straight_speed_scale=2.0,
+                  turn_rate_scale=1.0, measurement_delay_s=1.0)
 
 
 def dataset_span(dataset, start_fraction=0.0, end_fraction=1.0, until_s=None):
@@ -126,8 +155,15 @@ def relative_motion(start, end):
                      wrap_angle(end[..., 2] - start[..., 2])], -1)
 
 
-def odometry_corrections(dataset):
-    """``(lag [s], turn speed scale, per-lag heading MSE, per-robot scales)`` of the commands."""
+def odometry_corrections(dataset, noisy_reference=False):
+    """``(lag [s], turn speed scale, per-lag heading MSE, per-robot scales)`` of the commands.
+
+    The speed scales compare the reference's distance over each window with the commanded
+    one: with Vicon, the chord's length; with a ``noisy_reference`` (a SLAM estimate, whose
+    pose jitters by centimetres where Vicon's does by millimetres), the chord's length would
+    grow with the jitter (in a turn the robot moves centimetres a second), so the reference's
+    displacement is projected on the commanded one instead, which zero-mean jitter leaves
+    unbiased."""
     def windows(robot, lag):
         t = (robot.odometry_ns - robot.odometry_ns[0]) / 1e9 + lag
         dt = np.diff(t)
@@ -143,6 +179,16 @@ def odometry_corrections(dataset):
                          ) > mrclam.TURN_RATE_MIN_RAD_S
         chord = np.hypot(*np.diff(true[:, :2], axis=0).T)
         commanded = np.diff(np.interp(grid, t, distance))
+        if noisy_reference:  # displacement along the commanded one, each in its start frame
+            track = mrclam.integrate_odometry(t, robot.odometry, (0.0, 0.0, 0.0))
+            track = np.column_stack([np.interp(grid, t, track[:, 0]),
+                                     np.interp(grid, t, track[:, 1]),
+                                     np.interp(grid, t, np.unwrap(track[:, 2]))])
+            moved = relative_motion(true[:-1], true[1:])[:, :2]
+            ordered = relative_motion(track[:-1], track[1:])[:, :2]
+            length = np.hypot(*ordered.T)
+            chord = np.sum(moved * ordered, axis=1) / np.maximum(length, 1e-12)
+            commanded = length
         # time spent turning in each window: straight windows have none, turning ones all
         turn_time = np.concatenate([[0.0], np.cumsum(
             (np.abs(robot.odometry[:-1, 1]) > mrclam.TURN_RATE_MIN_RAD_S) * dt)])
@@ -248,10 +294,14 @@ def motion_model_ratios(dataset, model, n):
             float(np.mean(w[:, 2] ** 2 / (var_heading + tiny))))
 
 
-def measurement_delay(dataset, half_window_s=0.05):
+def measurement_delay(dataset, half_window_s=0.05, command_rates=None):
     """How much older [s] than their stamps the landmark measurements are: the least-squares
     slope of the inlier bearing residual on the true turn rate (Vicon, over +-50 ms), as a
-    turn of ``w`` over a delay ``tau`` makes the bearing ``w tau`` too large."""
+    turn of ``w`` over a delay ``tau`` makes the bearing ``w tau`` too large.
+
+    ``command_rates=(lag, turn rate scale)``: take the turn rate from the commands so
+    corrected instead, for a reference whose heading jitters (a SLAM estimate: the rate of
+    its heading over 100 ms is mostly the jitter's)."""
     truth = dict(zip(dataset.landmark_ids.tolist(), dataset.landmark_positions))
     residuals, rates = [], []
     offset = int(round(half_window_s * 1e9))
@@ -268,7 +318,12 @@ def measurement_delay(dataset, half_window_s=0.05):
         residual = robot.measurements[seen] - predicted
         residual[:, 1] = wrap_angle(residual[:, 1])
         residuals.append(np.column_stack([residual, robot.measurements[seen, 0]]))
-        rates.append(wrap_angle(after[:, 2] - before[:, 2]) / (2 * half_window_s))
+        if command_rates is None:
+            rates.append(wrap_angle(after[:, 2] - before[:, 2]) / (2 * half_window_s))
+        else:
+            lag, turn_rate_scale = command_rates
+            row = np.searchsorted(robot.odometry_ns + int(round(lag * 1e9)), t, side='right') - 1
+            rates.append(turn_rate_scale * robot.odometry[np.clip(row, 0, None), 1])
     residuals, rates = np.concatenate(residuals), np.concatenate(rates)
     inliers = inliers_of(residuals)[0]
     bearing, rate = residuals[inliers, 1], rates[inliers]
@@ -349,6 +404,186 @@ def fit_range_noise(rows):
     return float(a), float(b), bins
 
 
+def slam_reference(dataset, series):
+    """``dataset`` with a SLAM run's estimates as its reference, for :func:`fit_figures`:
+    each robot's estimated poses (at the step ends) in place of its Vicon poses, and the
+    robots' final landmark estimates (the mean over the robots that mapped each) in place of
+    the survey; a landmark no robot mapped is left out, and so are its measurements."""
+    robots = {}
+    for name, robot in dataset.robots.items():
+        estimate = series.robots[name]
+        robots[name] = dataclasses.replace(
+            robot, ground_truth_ns=np.round(estimate.stamps_s * 1e9).astype(np.int64),
+            ground_truth=np.array(estimate.estimated_poses, dtype=float))
+    mapped = {}
+    for estimate in series.robots.values():
+        for landmark_id, mean in zip(estimate.final_landmark_ids.tolist(),
+                                     estimate.final_landmark_means):
+            mapped.setdefault(landmark_id, []).append(mean)
+    ids = np.array(sorted(mapped), dtype=np.int64)
+    return dataclasses.replace(
+        dataset, robots=robots, landmark_ids=ids,
+        landmark_positions=np.array([np.mean(mapped[i], axis=0) for i in ids.tolist()]
+                                    ).reshape(-1, 2),
+        landmark_std_devs=np.zeros((ids.size, 2)))
+
+
+def first_guess_config(path):
+    """The configuration a user of new data of these robots starts from: the shipped file
+    with its odometry and timing corrections off (FIRST_GUESS)."""
+    import yaml
+    config = yaml.safe_load(CONFIG_PATH.read_text())
+    config['import'].update(FIRST_GUESS)
+    path.write_text(yaml.safe_dump(config, sort_keys=False))
+    return path
+
+
+def keep_shipped_noise(figures):
+    """``figures`` with the noise of the shipped file (see NOISE_KEYS)."""
+    import yaml
+    shipped = yaml.safe_load(CONFIG_PATH.read_text())
+    kept = {key: shipped[section][key] for section, keys in NOISE_KEYS.items() for key in keys}
+    return {**figures, **kept, 'noise_kept': True}
+
+
+def self_calibrate(dataset_dir, dataset, duration_s, passes, margin, workdir, say=print):
+    """Fit the odometry and timing corrections without the ground truth: start from
+    :func:`first_guess_config`, run the fleet's SLAM (offline, the shipped filter choices,
+    seed 0) over the fitted part, fit the corrections against the run's own estimates
+    (:func:`slam_reference`; the noise kept, NOISE_KEYS), and run again with the
+    corrections moved RELAXATION times as far as the fit says, ``passes`` times (the
+    estimates follow the odometry they were run with, so each fit moves only part of the
+    way: from no lag, 0.06 s a pass). Returns the last pass's reference and the corrections
+    it gives."""
+    import yaml
+    from fastslam_bringup import offline
+    config_path = first_guess_config(Path(workdir) / 'pass0.yaml')
+    for index in range(1, passes + 1):
+        used = yaml.safe_load(config_path.read_text())['import']
+        series = offline.mrclam_run(dataset_dir, seed=0, config_path=config_path,
+                                    duration_s=duration_s)
+        rmse = [float(np.sqrt(np.mean(np.sum(
+            (robot.estimated_poses[:, :2] - robot.true_poses[:, :2]) ** 2, axis=1))))
+            for robot in series.robots.values()]
+        reference = slam_reference(dataset, series)
+        figures = keep_shipped_noise(fit_figures(
+            reference, margin, f'{series.robots[next(iter(series.robots))].stamps_s.size} steps',
+            say=lambda text: None, noisy_reference=True))
+        corrections = {key: round(used[key] + RELAXATION[key] * (figures[key] - used[key]),
+                                  2 if key == 'odometry_lag_s' else 3) for key in FIRST_GUESS}
+        say(f'pass {index}: pose RMSE (for information only) '
+            + ', '.join(f'{v:.3f}' for v in rmse) + ' m; fitted '
+            + ', '.join(f'{key} {figures[key]:g}' for key in FIRST_GUESS) + '; next '
+            + ', '.join(f'{corrections[key]:g}' for key in FIRST_GUESS))
+        config_path = Path(workdir) / f'pass{index}.yaml'
+        config_path.write_text(config_text({**figures, **corrections}))
+    return reference, corrections
+
+
+def fit_figures(dataset, margin, fitted_on, say=print, noisy_reference=False):
+    """Every figure of the configuration, fitted on ``dataset`` against its reference
+    (``ground_truth`` poses and ``landmark_positions``: Vicon and the survey, or a SLAM
+    run's estimates, :func:`slam_reference`, a ``noisy_reference``); ``say`` gets the printed
+    lines."""
+    (lag, turn_scale, lag_mse, robot_scales, straight_scale, turn_rate_scale,
+     robot_straight) = odometry_corrections(dataset, noisy_reference)
+    lag, turn_scale = round(lag, 2), round(turn_scale, 3)
+    straight_scale, turn_rate_scale = round(straight_scale, 3), round(turn_rate_scale, 3)
+    delay = round(measurement_delay(dataset, command_rates=(lag, turn_rate_scale)
+                                    if noisy_reference else None), 3)
+    say(f'\nodometry corrections: heading MSE over {FIT_WINDOW_S:g} s windows per lag: '
+          + ', '.join(f'{l:.2f} s {m:.2e}' for l, m in zip(LAGS_S, lag_mse)))
+    say(f'  chosen lag {lag:.2f} s (heading MSE {min(lag_mse):.2e} rad^2, {lag_mse[0]:.2e} '
+          f'without); turn speed true/commanded {turn_scale:.3f} (per robot '
+          + ', '.join(f'{s:.3f}' for s in robot_scales.values()) + ')')
+    say(f'  straight speed true/commanded {straight_scale:.3f}, turn rate true/commanded '
+          f'{turn_rate_scale:.3f} (per robot ' + ', '.join(
+              f'{a:.3f}/{b:.3f}' for a, b in robot_straight.values()) + ')')
+    say(f'  measurement delay (bearing residual against the true turn rate): {delay * 1e3:.0f} ms')
+    corrected = dataclasses.replace(dataset, robots={
+        name: mrclam.delayed_measurements(mrclam.corrected_odometry(
+            robot, lag, turn_scale, straight_scale, turn_rate_scale), delay)
+        for name, robot in dataset.robots.items()})
+    odo = odometry_statistics(corrected)
+    uncorrected = odometry_statistics(dataset)['windows'][CHOSEN_WINDOW]
+    uncorrected = [float(np.mean(uncorrected[:, i] ** 2) / CHOSEN_WINDOW) for i in (0, 2)]
+    say(f'  uncorrected odometry, window {CHOSEN_WINDOW}: along {uncorrected[0]:.2e} m^2, '
+          f'heading {uncorrected[1]:.2e} rad^2 per control')
+    inc = odo['increments']
+    cov = np.cov(inc.T)
+    say(f'\nodometry: {inc.shape[0]} increments (mean {odo["increment_s"] * 1e3:.1f} ms; '
+          f'{odo["stationary_fraction"]:.0%} of rows command v = w = 0)')
+    say(f'  per increment, true - commanded: mean d {inc[:, 0].mean():+.2e} m, '
+          f'dth {inc[:, 1].mean():+.2e} rad')
+    say(f'  per increment covariance [[{cov[0, 0]:.3e}, {cov[0, 1]:.3e}], '
+          f'[{cov[1, 0]:.3e}, {cov[1, 1]:.3e}]]  (mostly Vicon jitter)')
+    say('  windows: n increments, span, per-increment MSE of along-track / heading error, '
+          'mean along / heading error')
+    chosen = None
+    for n, rows in odo['windows'].items():
+        mse = np.mean(rows[:, :3] ** 2, axis=0) / n
+        mean = rows[:, :3].mean(axis=0)
+        say(f'    n {n:4d} ({rows[:, 3].mean():5.2f} s, {rows.shape[0]:6d} windows): '
+              f'along {mse[0]:.2e} m^2, heading {mse[2]:.2e} rad^2; mean along '
+              f'{mean[0]:+.4f} m, heading {mean[2]:+.4f} rad')
+        if n == CHOSEN_WINDOW:
+            chosen = (float(mse[0]), float(mse[2]))
+    model = fit_motion_model(corrected)
+    say('  motion-proportional R per control (d, dth), fitted on the same windows: var_d = '
+          f'{model["along_per_m"]:.3g} |d| + {model["along_floor"]:.3g}, var_th = '
+          f'{model["heading_per_rad"]:.3g} |dth| + {model["heading_per_m"]:.3g} |d| + '
+          f'{model["heading_floor"]:.3g}')
+    constant = dict(along_per_m=0.0, along_floor=chosen[0], heading_per_rad=0.0,
+                    heading_per_m=0.0, heading_floor=chosen[1])
+    for n in WINDOWS[1:]:
+        fitted, flat = (motion_model_ratios(corrected, m, n) for m in (model, constant))
+        say(f'    window {n:4d}: mean error^2 / variance, along {fitted[0]:.2f} (constant R '
+              f'{flat[0]:.2f}), heading {fitted[1]:.2f} ({flat[1]:.2f})')
+    motion_noise = [margin * model['along_floor'], 0.0, 0.0, margin * model['heading_floor']]
+    per_m = [margin * model['along_per_m'], margin * model['heading_per_m']]
+    per_rad = [0.0, margin * model['heading_per_rad']]
+    rate = 1.0 / odo['increment_s']
+    say(f'  chosen R(u) (the fit x {margin:g}): diag({motion_noise[0]:.3g}, '
+          f'{motion_noise[3]:.3g}) + diag({per_m[0]:.3g}, {per_m[1]:.3g}) |d| + '
+          f'diag({per_rad[0]:.3g}, {per_rad[1]:.3g}) |dth| per control; a still robot diffuses '
+          f'{np.sqrt(rate * 100 * motion_noise[0]):.2f} m and '
+          f'{np.sqrt(rate * 100 * motion_noise[3]):.2f} rad (1 sigma) in 100 s')
+
+    landmarks, robots, gaps = measurement_residuals(dataclasses.replace(dataset, robots={
+        name: mrclam.delayed_measurements(robot, delay) for name, robot in dataset.robots.items()}))
+    inliers, median, scale = inliers_of(landmarks)
+    a, b, bins = fit_range_noise(landmarks[inliers])
+    bearing_std = float(landmarks[inliers, 1].std())
+    say(f'\nlandmark measurements: {landmarks.shape[0]}, outliers (> {OUTLIER_SIGMAS:g} '
+          f'robust sigma) {int((~inliers).sum())} ({(~inliers).mean():.1%})')
+    say(f'  median residual range {median[0]:+.3f} m, bearing {median[1]:+.4f} rad; robust '
+          f'std {scale[0]:.3f} m, {scale[1]:.4f} rad; inlier std {landmarks[inliers, 0].std():.3f} m, '
+          f'{bearing_std:.4f} rad')
+    for centre, range_std, bearing_bin_std, count in bins:
+        say(f'    range {centre - 0.5:.0f}-{centre + 0.5:.0f} m: {int(count):5d}, range std '
+              f'{range_std:.3f} m (fit {a + b * centre:.3f}), bearing std {bearing_bin_std:.4f} rad')
+    say(f'  chosen sigma_r = {a:.3f} m + {b:.4f} r, sigma_b = {bearing_std:.4f} rad')
+    say(f'  time between landmark sightings: median {np.median(gaps):.2f} s, 95 % '
+          f'{np.percentile(gaps, 95):.1f} s, max {gaps.max():.1f} s')
+    if robots.size:
+        r_in, r_median, r_scale = inliers_of(robots)
+        say(f'robot sightings: {robots.shape[0]}, outliers {int((~r_in).sum())}; median '
+              f'{r_median[0]:+.3f} m, {r_median[1]:+.4f} rad; inlier std '
+              f'{robots[r_in, 0].std():.3f} m, {robots[r_in, 1].std():.4f} rad')
+
+    figures = dict(motion_noise=motion_noise, motion_noise_per_m=per_m,
+                   motion_noise_per_rad=per_rad, uncorrected=uncorrected, odometry_lag_s=lag,
+                   turn_speed_scale=turn_scale, lag_mse=lag_mse, robot_scales=robot_scales,
+                   straight_speed_scale=straight_scale, turn_rate_scale=turn_rate_scale,
+                   measurement_delay_s=delay, motion_model=model,
+                   range_std_m=round(a, 4), range_std_per_m=round(b, 4),
+                   bearing_std_rad=round(bearing_std, 4), dataset=dataset.name,
+                   fitted_on=fitted_on, motion_noise_margin=margin, odo=odo, chosen=chosen,
+                   landmarks=landmarks, inliers=inliers, median=median, scale=scale, bins=bins,
+                   gaps=gaps)
+    return figures
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -360,6 +595,12 @@ def main(argv=None):
     part = parser.add_mutually_exclusive_group()
     part.add_argument('--fit-span', help='fit on fractions A,B of the span only (e.g. 0,0.5)')
     part.add_argument('--fit-until-s', type=float, help='fit on the first S seconds only')
+    parser.add_argument('--reference', choices=('truth', 'slam'), default='truth',
+                        help='fit against the ground truth (Vicon, the survey) or against the '
+                             "fleet's own SLAM estimates, starting from a first guess and "
+                             'iterating (needs the workspace: source setup_env.bash)')
+    parser.add_argument('--passes', type=int, default=SLAM_PASSES,
+                        help='SLAM runs of --reference slam (default %(default)s)')
     options = parser.parse_args(argv)
     try:
         dataset = mrclam.load_dataset(options.dataset)
@@ -377,103 +618,28 @@ def main(argv=None):
                      f'step grid' + (f', fractions {fractions[0]:g}-{fractions[1]:g}'
                                      if options.fit_span else ''))
     print(f'dataset {dataset.name}: robots {", ".join(dataset.robots)}; fitted on {fitted_on}')
+    if options.reference == 'slam':
+        import tempfile
+        if options.fit_span and fractions[0] > 0.0:
+            parser.error('--reference slam fits a part that starts with the data (--fit-span 0,B)')
+        duration_s = (None if not (options.fit_span or options.fit_until_s)
+                      else (high - start) / 1e9)
+        with tempfile.TemporaryDirectory() as workdir:
+            dataset, corrections = self_calibrate(options.dataset, dataset, duration_s,
+                                                  options.passes, options.motion_noise_margin,
+                                                  workdir)
+        print('\nthe last pass in full (its "true" poses and landmarks: the SLAM estimates):')
 
-    (lag, turn_scale, lag_mse, robot_scales, straight_scale, turn_rate_scale,
-     robot_straight) = odometry_corrections(dataset)
-    lag, turn_scale = round(lag, 2), round(turn_scale, 3)
-    straight_scale, turn_rate_scale = round(straight_scale, 3), round(turn_rate_scale, 3)
-    delay = round(measurement_delay(dataset), 3)
-    print(f'\nodometry corrections: heading MSE over {FIT_WINDOW_S:g} s windows per lag: '
-          + ', '.join(f'{l:.2f} s {m:.2e}' for l, m in zip(LAGS_S, lag_mse)))
-    print(f'  chosen lag {lag:.2f} s (heading MSE {min(lag_mse):.2e} rad^2, {lag_mse[0]:.2e} '
-          f'without); turn speed true/commanded {turn_scale:.3f} (per robot '
-          + ', '.join(f'{s:.3f}' for s in robot_scales.values()) + ')')
-    print(f'  straight speed true/commanded {straight_scale:.3f}, turn rate true/commanded '
-          f'{turn_rate_scale:.3f} (per robot ' + ', '.join(
-              f'{a:.3f}/{b:.3f}' for a, b in robot_straight.values()) + ')')
-    print(f'  measurement delay (bearing residual against the true turn rate): {delay * 1e3:.0f} ms')
-    corrected = dataclasses.replace(dataset, robots={
-        name: mrclam.delayed_measurements(mrclam.corrected_odometry(
-            robot, lag, turn_scale, straight_scale, turn_rate_scale), delay)
-        for name, robot in dataset.robots.items()})
-    odo = odometry_statistics(corrected)
-    uncorrected = odometry_statistics(dataset)['windows'][CHOSEN_WINDOW]
-    uncorrected = [float(np.mean(uncorrected[:, i] ** 2) / CHOSEN_WINDOW) for i in (0, 2)]
-    print(f'  uncorrected odometry, window {CHOSEN_WINDOW}: along {uncorrected[0]:.2e} m^2, '
-          f'heading {uncorrected[1]:.2e} rad^2 per control')
-    inc = odo['increments']
-    cov = np.cov(inc.T)
-    print(f'\nodometry: {inc.shape[0]} increments (mean {odo["increment_s"] * 1e3:.1f} ms; '
-          f'{odo["stationary_fraction"]:.0%} of rows command v = w = 0)')
-    print(f'  per increment, true - commanded: mean d {inc[:, 0].mean():+.2e} m, '
-          f'dth {inc[:, 1].mean():+.2e} rad')
-    print(f'  per increment covariance [[{cov[0, 0]:.3e}, {cov[0, 1]:.3e}], '
-          f'[{cov[1, 0]:.3e}, {cov[1, 1]:.3e}]]  (mostly Vicon jitter)')
-    print('  windows: n increments, span, per-increment MSE of along-track / heading error, '
-          'mean along / heading error')
-    chosen = None
-    for n, rows in odo['windows'].items():
-        mse = np.mean(rows[:, :3] ** 2, axis=0) / n
-        mean = rows[:, :3].mean(axis=0)
-        print(f'    n {n:4d} ({rows[:, 3].mean():5.2f} s, {rows.shape[0]:6d} windows): '
-              f'along {mse[0]:.2e} m^2, heading {mse[2]:.2e} rad^2; mean along '
-              f'{mean[0]:+.4f} m, heading {mean[2]:+.4f} rad')
-        if n == CHOSEN_WINDOW:
-            chosen = (float(mse[0]), float(mse[2]))
-    model = fit_motion_model(corrected)
-    print('  motion-proportional R per control (d, dth), fitted on the same windows: var_d = '
-          f'{model["along_per_m"]:.3g} |d| + {model["along_floor"]:.3g}, var_th = '
-          f'{model["heading_per_rad"]:.3g} |dth| + {model["heading_per_m"]:.3g} |d| + '
-          f'{model["heading_floor"]:.3g}')
-    constant = dict(along_per_m=0.0, along_floor=chosen[0], heading_per_rad=0.0,
-                    heading_per_m=0.0, heading_floor=chosen[1])
-    for n in WINDOWS[1:]:
-        fitted, flat = (motion_model_ratios(corrected, m, n) for m in (model, constant))
-        print(f'    window {n:4d}: mean error^2 / variance, along {fitted[0]:.2f} (constant R '
-              f'{flat[0]:.2f}), heading {fitted[1]:.2f} ({flat[1]:.2f})')
-    margin = options.motion_noise_margin
-    motion_noise = [margin * model['along_floor'], 0.0, 0.0, margin * model['heading_floor']]
-    per_m = [margin * model['along_per_m'], margin * model['heading_per_m']]
-    per_rad = [0.0, margin * model['heading_per_rad']]
-    rate = 1.0 / odo['increment_s']
-    print(f'  chosen R(u) (the fit x {margin:g}): diag({motion_noise[0]:.3g}, '
-          f'{motion_noise[3]:.3g}) + diag({per_m[0]:.3g}, {per_m[1]:.3g}) |d| + '
-          f'diag({per_rad[0]:.3g}, {per_rad[1]:.3g}) |dth| per control; a still robot diffuses '
-          f'{np.sqrt(rate * 100 * motion_noise[0]):.2f} m and '
-          f'{np.sqrt(rate * 100 * motion_noise[3]):.2f} rad (1 sigma) in 100 s')
-
-    landmarks, robots, gaps = measurement_residuals(dataclasses.replace(dataset, robots={
-        name: mrclam.delayed_measurements(robot, delay) for name, robot in dataset.robots.items()}))
-    inliers, median, scale = inliers_of(landmarks)
-    a, b, bins = fit_range_noise(landmarks[inliers])
-    bearing_std = float(landmarks[inliers, 1].std())
-    print(f'\nlandmark measurements: {landmarks.shape[0]}, outliers (> {OUTLIER_SIGMAS:g} '
-          f'robust sigma) {int((~inliers).sum())} ({(~inliers).mean():.1%})')
-    print(f'  median residual range {median[0]:+.3f} m, bearing {median[1]:+.4f} rad; robust '
-          f'std {scale[0]:.3f} m, {scale[1]:.4f} rad; inlier std {landmarks[inliers, 0].std():.3f} m, '
-          f'{bearing_std:.4f} rad')
-    for centre, range_std, bearing_bin_std, count in bins:
-        print(f'    range {centre - 0.5:.0f}-{centre + 0.5:.0f} m: {int(count):5d}, range std '
-              f'{range_std:.3f} m (fit {a + b * centre:.3f}), bearing std {bearing_bin_std:.4f} rad')
-    print(f'  chosen sigma_r = {a:.3f} m + {b:.4f} r, sigma_b = {bearing_std:.4f} rad')
-    print(f'  time between landmark sightings: median {np.median(gaps):.2f} s, 95 % '
-          f'{np.percentile(gaps, 95):.1f} s, max {gaps.max():.1f} s')
-    if robots.size:
-        r_in, r_median, r_scale = inliers_of(robots)
-        print(f'robot sightings: {robots.shape[0]}, outliers {int((~r_in).sum())}; median '
-              f'{r_median[0]:+.3f} m, {r_median[1]:+.4f} rad; inlier std '
-              f'{robots[r_in, 0].std():.3f} m, {robots[r_in, 1].std():.4f} rad')
-
-    figures = dict(motion_noise=motion_noise, motion_noise_per_m=per_m,
-                   motion_noise_per_rad=per_rad, uncorrected=uncorrected, odometry_lag_s=lag,
-                   turn_speed_scale=turn_scale, lag_mse=lag_mse, robot_scales=robot_scales,
-                   straight_speed_scale=straight_scale, turn_rate_scale=turn_rate_scale,
-                   measurement_delay_s=delay, motion_model=model,
-                   range_std_m=round(a, 4), range_std_per_m=round(b, 4),
-                   bearing_std_rad=round(bearing_std, 4), dataset=dataset.name,
-                   fitted_on=fitted_on, motion_noise_margin=margin, odo=odo, chosen=chosen,
-                   landmarks=landmarks, inliers=inliers, median=median, scale=scale, bins=bins,
-                   gaps=gaps)
+    figures = fit_figures(dataset, options.motion_noise_margin, fitted_on,
+                          noisy_reference=options.reference == 'slam')
+    if options.reference == 'slam':
+        figures = {**keep_shipped_noise(figures), **corrections}
+        print(f'\nthe noise is kept from {CONFIG_PATH.name} (NOISE_KEYS: properties of the '
+              'robots, fitted once against Vicon), not the fits printed above; the corrections '
+              'are the last pass\'s relaxed ones: ' + ', '.join(
+                  f'{key} {value:g}' for key, value in corrections.items()))
+        figures['reference'] = (f'its own SLAM estimates (--reference slam, {options.passes} '
+                                'passes from no correction; the noise kept)')
     if options.write or options.write_to:
         target = Path(options.write_to) if options.write_to else CONFIG_PATH
         target.write_text(config_text(figures))
@@ -507,10 +673,10 @@ def config_text(f):
 #
 # Chosen on {f['dataset']}, {f['fitted_on']},
 # by tools/estimate_mrclam_noise.py --write (run it to see every figure), comparing the data
-# with its Vicon ground truth and the surveyed landmarks.
+# with {f.get('reference', 'its Vicon ground truth and the surveyed landmarks')}.
 
 measurement_noise:
-  # Range/bearing residuals of {landmarks.shape[0]} landmark measurements against the range and bearing
+{NOISE_KEPT if f.get('noise_kept') else ''}  # Range/bearing residuals of {landmarks.shape[0]} landmark measurements against the range and bearing
   # predicted from the true pose: {int((~inliers).sum())} ({(~inliers).mean():.1%}) are outliers beyond 5 robust sigma
   # (misread barcodes, occlusions) and are left out of the fit; they stay in the data, for the
   # filter's gate (fastslam_node below). Inlier standard deviation per range bin:

@@ -1,0 +1,78 @@
+"""tools/estimate_mrclam_noise.py against a SLAM estimate instead of Vicon (--reference slam).
+
+A synthetic robot whose true motion follows its commands late and scaled, with a reference
+pose sampled at the SLAM's step rate: exact (as Vicon is, nearly) and with a SLAM estimate's
+centimetres of jitter. The chord of a window grows with the jitter, so the speed scales fitted
+from it are biased; projected on the commanded displacement (``noisy_reference``) they are
+not. And :func:`slam_reference` hands the fits a run's estimates as their truth.
+"""
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tools'))
+estimate = pytest.importorskip('estimate_mrclam_noise')
+from fastslam_mrclam import mrclam  # noqa: E402
+
+START_NS = 10 ** 18
+EMPTY = np.zeros(0, dtype=np.int64)
+
+
+def synthetic_robot(rng, jitter_m, lag_s=0.2, turn_speed=0.75, straight_speed=1.04,
+                    turn_rate=0.95, duration_s=400.0):
+    """Commands at 64 Hz, 3 s straight then 2 s turning (left, then right), which the robot
+    follows ``lag_s`` late with its speeds and turn rate scaled; the reference: its true pose
+    every 13 rows (~5 Hz, as a SLAM run's steps) plus ``jitter_m`` of noise (half as many
+    radians on the heading)."""
+    t = np.arange(0.0, duration_s, 1 / 64)
+    turning = np.mod(t, 5.0) >= 3.0
+    sign = np.where(np.mod(np.floor(t / 5.0), 2) == 0, 1.0, -1.0)
+    commands = np.column_stack([np.where(turning, 0.05, 0.1), np.where(turning, 0.4 * sign, 0.0)])
+    acting = commands[np.clip(np.searchsorted(t + lag_s, t, side='right') - 1, 0, None)].copy()
+    acting[:, 0] *= np.where(np.abs(acting[:, 1]) > mrclam.TURN_RATE_MIN_RAD_S, turn_speed,
+                             straight_speed)
+    acting[:, 1] *= turn_rate
+    truth = mrclam.integrate_odometry(t, acting, (0.0, 0.0, 0.0))[::13]
+    reference = truth + rng.normal(size=truth.shape) * [jitter_m, jitter_m, jitter_m / 2]
+    ns = START_NS + np.round(t * 1e9).astype(np.int64)
+    return mrclam.RobotData('robot1', 1, ns[::13], reference, ns, commands, EMPTY, EMPTY,
+                            np.zeros((0, 2)))
+
+
+def corrections(robot, noisy_reference):
+    dataset = mrclam.Dataset('synthetic', {}, EMPTY, np.zeros((0, 2)), np.zeros((0, 2)),
+                             {'robot1': robot})
+    lag, turn_speed, _, _, straight_speed, turn_rate, _ = estimate.odometry_corrections(
+        dataset, noisy_reference)
+    return np.array([lag, turn_speed, straight_speed, turn_rate])
+
+
+def test_projected_speed_scales_are_not_biased_by_a_jittering_reference():
+    exact = corrections(synthetic_robot(np.random.default_rng(1), 0.0), noisy_reference=True)
+    jittered = synthetic_robot(np.random.default_rng(2), 0.03)
+    projected = corrections(jittered, noisy_reference=True)
+    chord = corrections(jittered, noisy_reference=False)
+    assert exact[0] == pytest.approx(0.2)  # the lag is found
+    assert projected == pytest.approx(exact, abs=0.015)
+    # the chord's length takes the jitter for motion: a turn (5 cm/s) looks far faster
+    assert chord[1] > exact[1] + 0.2 and chord[2] > exact[2] + 0.03
+
+
+def test_the_slam_reference_replaces_the_poses_and_the_survey():
+    robot = synthetic_robot(np.random.default_rng(3), 0.0)
+    dataset = mrclam.Dataset('synthetic', {}, np.array([6, 7, 8]), np.zeros((3, 2)),
+                             np.zeros((3, 2)), {'robot1': robot})
+    stamps_s = np.array([1.0e9, 1.0e9 + 0.2])
+    poses = np.array([[1.0, 2.0, 0.1], [1.1, 2.0, 0.2]])
+    series = SimpleNamespace(robots={'robot1': SimpleNamespace(
+        stamps_s=stamps_s, estimated_poses=poses, final_landmark_ids=np.array([8, 6]),
+        final_landmark_means=np.array([[5.0, 1.0], [3.0, -1.0]]))})
+    reference = estimate.slam_reference(dataset, series)
+    assert reference.robots['robot1'].ground_truth_ns.tolist() == [10 ** 18, 10 ** 18 + 200_000_000]
+    np.testing.assert_array_equal(reference.robots['robot1'].ground_truth, poses)
+    np.testing.assert_array_equal(reference.robots['robot1'].odometry, robot.odometry)
+    assert reference.landmark_ids.tolist() == [6, 8]  # landmark 7 was never mapped
+    np.testing.assert_array_equal(reference.landmark_positions, [[3.0, -1.0], [5.0, 1.0]])
