@@ -446,10 +446,11 @@ def keep_shipped_noise(figures):
     return {**figures, **kept, 'noise_kept': True}
 
 
-def self_calibrate(dataset_dir, dataset, duration_s, passes, margin, workdir, say=print):
+def self_calibrate(dataset_dir, dataset, duration_s, passes, margin, workdir, robots=None,
+                   say=print):
     """Fit the odometry and timing corrections without the ground truth: start from
     :func:`first_guess_config`, run the fleet's SLAM (offline, the shipped filter choices,
-    seed 0) over the fitted part, fit the corrections against the run's own estimates
+    seed 0; ``robots`` as ``--robots``, default all) over the fitted part, fit the corrections against the run's own estimates
     (:func:`slam_reference`; the noise kept, NOISE_KEYS), and run again with the
     corrections moved RELAXATION times as far as the fit says, ``passes`` times (the
     estimates follow the odometry they were run with, so each fit moves only part of the
@@ -461,7 +462,7 @@ def self_calibrate(dataset_dir, dataset, duration_s, passes, margin, workdir, sa
     for index in range(1, passes + 1):
         used = yaml.safe_load(config_path.read_text())['import']
         series = offline.mrclam_run(dataset_dir, seed=0, config_path=config_path,
-                                    duration_s=duration_s)
+                                    robots=robots, duration_s=duration_s)
         rmse = [float(np.sqrt(np.mean(np.sum(
             (robot.estimated_poses[:, :2] - robot.true_poses[:, :2]) ** 2, axis=1))))
             for robot in series.robots.values()]
@@ -599,11 +600,13 @@ def main(argv=None):
                         help='fit against the ground truth (Vicon, the survey) or against the '
                              "fleet's own SLAM estimates, starting from a first guess and "
                              'iterating (needs the workspace: source setup_env.bash)')
+    parser.add_argument('--robots', help='fit on these robots only, e.g. 1,2,3 (default all)')
     parser.add_argument('--passes', type=int, default=SLAM_PASSES,
                         help='SLAM runs of --reference slam (default %(default)s)')
     options = parser.parse_args(argv)
     try:
-        dataset = mrclam.load_dataset(options.dataset)
+        dataset = mrclam.load_dataset(options.dataset, options.robots and
+                                      mrclam.parse_robot_selection(options.robots))
     except mrclam.MrclamError as err:
         print(f'estimate_mrclam_noise: error: {err}', file=sys.stderr)
         return 1
@@ -627,7 +630,7 @@ def main(argv=None):
         with tempfile.TemporaryDirectory() as workdir:
             dataset, corrections = self_calibrate(options.dataset, dataset, duration_s,
                                                   options.passes, options.motion_noise_margin,
-                                                  workdir)
+                                                  workdir, options.robots)
         print('\nthe last pass in full (its "true" poses and landmarks: the SLAM estimates):')
 
     figures = fit_figures(dataset, options.motion_noise_margin, fitted_on,
