@@ -1,7 +1,8 @@
 """Estimate the odometry and measurement noise of an MRCLAM dataset against its ground truth.
 
     python tools/estimate_mrclam_noise.py [DATASET_DIR] [--write | --write-to FILE]
-        [--fit-span A,B | --fit-until-s S] [--reference slam [--passes N]]
+        [--fit-span A,B | --fit-until-s S] [--robots 1,2,...]
+        [--reference sightings | --reference slam [--passes N]]
 
 Prints the figures behind ros2_ws/src/fastslam_mrclam/config/mrclam.yaml and, with --write,
 rewrites that file with them (its comments say how each value was chosen). DATASET_DIR
@@ -41,6 +42,10 @@ Measurements
     as import_mrclam lays it), or in its first S seconds. Fitting on one part (e.g.
     ``--fit-span 0,0.5``) and evaluating on another is how the figures are checked to
     transfer. Every figure printed (and written) is then of that part.
+--reference sightings
+    Without the ground truth and without a filter: the odometry corrections under which each
+    landmark, seen twice by a robot, is seen at one place (:func:`corrections_from_sightings`);
+    the camera's timing goes into the lag. Writes the shipped file with those corrections.
 --reference slam
     Without the ground truth: the odometry and timing corrections are fitted against the
     fleet's own SLAM estimates (poses and final map) instead of Vicon and the survey,
@@ -50,6 +55,7 @@ How the filter does with these figures: ``offline_run --mrclam`` (docs/mrclam.md
 """
 import argparse
 import dataclasses
+import itertools
 import sys
 from pathlib import Path
 
@@ -90,6 +96,15 @@ FIRST_GUESS = dict(odometry_lag_s=0.0, turn_speed_scale=1.0, straight_speed_scal
 # half, four passes: along-track variance 40 times Vicon's fit, range std 0.015 + 0.029 r m
 # against 0.065 + 0.025 r). It stays the shipped file's: properties of the robots' odometry
 # and camera, measured once against Vicon (docs/mrclam.md).
+# --reference sightings: each landmark sighting paired with the up to PAIR_NEIGHBOURS earlier
+# sightings of the same landmark by the same robot that are PAIR_GAPS_S apart; a pair's
+# chi-square counts at most PAIR_CHI2_CAP (0.999 of 2 dof: a misread label is not evidence);
+# the fit is a coordinate search with these steps (lag [s], turn speed, straight speed, turn
+# rate), each refined to the next.
+PAIR_GAPS_S = (0.3, 3.0)
+PAIR_NEIGHBOURS = 5
+PAIR_CHI2_CAP = 13.8
+SEARCH_STEPS = ((0.08, 0.08, 0.04, 0.04), (0.02, 0.02, 0.01, 0.01), (0.01, 0.005, 0.005, 0.005))
 NOISE_KEYS = {'measurement_noise': ('range_std_m', 'range_std_per_m', 'bearing_std_rad'),
               'fastslam_node': ('motion_noise', 'motion_noise_per_m', 'motion_noise_per_rad')}
 NOISE_KEPT = """\
@@ -428,13 +443,97 @@ def slam_reference(dataset, series):
         landmark_std_devs=np.zeros((ids.size, 2)))
 
 
+def sighting_pairs(dataset, sensor):
+    """Per robot, its landmark sightings as points in its body frame with their variance
+    (``sensor``: the range/bearing noise, NOISE_KEYS' ``measurement_noise``) and the index
+    pairs of sightings of one landmark PAIR_GAPS_S apart. Only which subjects are landmarks
+    is taken from the survey, not where they are."""
+    landmarks = set(dataset.landmark_ids.tolist())
+    low, high = PAIR_GAPS_S
+    robots = []
+    for robot in dataset.robots.values():
+        subjects = np.array([dataset.barcodes.get(int(b), -1) for b in robot.measurement_barcodes],
+                            dtype=np.int64)
+        seen = np.isin(subjects, list(landmarks))
+        t, subjects, z = robot.measurement_ns[seen], subjects[seen], robot.measurements[seen]
+        xy = np.column_stack([z[:, 0] * np.cos(z[:, 1]), z[:, 0] * np.sin(z[:, 1])])
+        variance = ((sensor['range_std_m'] + sensor['range_std_per_m'] * z[:, 0]) ** 2
+                    + (z[:, 0] * sensor['bearing_std_rad']) ** 2)
+        first, second = [], []
+        for subject in np.unique(subjects):
+            index = np.flatnonzero(subjects == subject)
+            for k in range(1, PAIR_NEIGHBOURS + 1):
+                gap = (t[index[k:]] - t[index[:-k]]) / 1e9
+                keep = (gap >= low) & (gap <= high)
+                first.append(index[:-k][keep])
+                second.append(index[k:][keep])
+        robots.append((robot, t, xy, variance, np.concatenate(first), np.concatenate(second)))
+    return robots
+
+
+def sighting_cost(pairs, lag, turn_speed, straight_speed, turn_rate):
+    """Mean (capped) chi-square of the pairs' disagreement: each sighting placed in the
+    odometry frame through the odometry so corrected (its pose at the sighting's time),
+    the two of a pair should coincide, a landmark being where it was."""
+    total, count = 0.0, 0
+    for robot, t, xy, variance, first, second in pairs:
+        corrected = mrclam.corrected_odometry(robot, lag, turn_speed, straight_speed, turn_rate)
+        stamps, _ = mrclam.strictly_increasing(corrected.odometry_ns)
+        times = (stamps - stamps[0]) / 1e9
+        poses = mrclam.integrate_odometry(times, corrected.odometry, (0.0, 0.0, 0.0))
+        at = mrclam.odometry_pose_at(np.clip((t - stamps[0]) / 1e9, times[0], times[-1]),
+                                     times, corrected.odometry, poses)
+        c, s = np.cos(at[:, 2]), np.sin(at[:, 2])
+        points = at[:, :2] + np.column_stack([c * xy[:, 0] - s * xy[:, 1],
+                                              s * xy[:, 0] + c * xy[:, 1]])
+        miss = points[second] - points[first]
+        chi2 = np.sum(miss ** 2, axis=1) / (variance[first] + variance[second])
+        total += float(np.minimum(chi2, PAIR_CHI2_CAP).sum())
+        count += chi2.size
+    return total / count
+
+
+def corrections_from_sightings(dataset, sensor):
+    """The odometry corrections under which each landmark, seen twice, is seen at one place
+    (:func:`sighting_cost`), by a coordinate search from none (SEARCH_STEPS): no ground truth
+    and no filter. Only the camera's delay relative to the odometry can be told from the
+    sightings, so it is all in the lag (``measurement_delay_s`` 0); the estimate then runs
+    that delay (~30 ms) behind the truth. Returns the corrections and the costs (at none,
+    at the fit)."""
+    pairs = sighting_pairs(dataset, sensor)
+    x = np.array([0.0, 1.0, 1.0, 1.0])
+    start = best = sighting_cost(pairs, *x)
+    for steps in SEARCH_STEPS:
+        improved = True
+        while improved:
+            improved = False
+            for i, sign in itertools.product(range(x.size), (1.0, -1.0)):
+                trial = x.copy()
+                trial[i] += sign * steps[i]
+                cost = sighting_cost(pairs, *trial)
+                if cost < best:
+                    x, best, improved = trial, cost, True
+                    break
+    names = ('odometry_lag_s', 'turn_speed_scale', 'straight_speed_scale', 'turn_rate_scale')
+    corrections = {name: round(float(v), 2 if name == 'odometry_lag_s' else 3)
+                   for name, v in zip(names, x)}
+    return ({**corrections, 'measurement_delay_s': 0.0},
+            (start, best, sum(p[4].size for p in pairs)))
+
+
+def config_with_corrections(corrections, header=''):
+    """The shipped configuration with these odometry and timing corrections (YAML; the
+    shipped comments are not kept, ``header`` comes first)."""
+    import yaml
+    config = yaml.safe_load(CONFIG_PATH.read_text())
+    config['import'].update(corrections)
+    return header + yaml.safe_dump(config, sort_keys=False)
+
+
 def first_guess_config(path):
     """The configuration a user of new data of these robots starts from: the shipped file
     with its odometry and timing corrections off (FIRST_GUESS)."""
-    import yaml
-    config = yaml.safe_load(CONFIG_PATH.read_text())
-    config['import'].update(FIRST_GUESS)
-    path.write_text(yaml.safe_dump(config, sort_keys=False))
+    path.write_text(config_with_corrections(FIRST_GUESS))
     return path
 
 
@@ -596,10 +695,12 @@ def main(argv=None):
     part = parser.add_mutually_exclusive_group()
     part.add_argument('--fit-span', help='fit on fractions A,B of the span only (e.g. 0,0.5)')
     part.add_argument('--fit-until-s', type=float, help='fit on the first S seconds only')
-    parser.add_argument('--reference', choices=('truth', 'slam'), default='truth',
-                        help='fit against the ground truth (Vicon, the survey) or against the '
-                             "fleet's own SLAM estimates, starting from a first guess and "
-                             'iterating (needs the workspace: source setup_env.bash)')
+    parser.add_argument('--reference', choices=('truth', 'sightings', 'slam'), default='truth',
+                        help='fit against the ground truth (Vicon, the survey); without it, '
+                             'the odometry corrections under which every landmark seen twice '
+                             "is seen at one place (sightings), or against the fleet's own SLAM "
+                             'estimates, iterating from none (slam; needs the workspace: '
+                             'source setup_env.bash)')
     parser.add_argument('--robots', help='fit on these robots only, e.g. 1,2,3 (default all)')
     parser.add_argument('--passes', type=int, default=SLAM_PASSES,
                         help='SLAM runs of --reference slam (default %(default)s)')
@@ -621,6 +722,22 @@ def main(argv=None):
                      f'step grid' + (f', fractions {fractions[0]:g}-{fractions[1]:g}'
                                      if options.fit_span else ''))
     print(f'dataset {dataset.name}: robots {", ".join(dataset.robots)}; fitted on {fitted_on}')
+    if options.reference == 'sightings':
+        import yaml
+        sensor = yaml.safe_load(CONFIG_PATH.read_text())['measurement_noise']
+        corrections, (before, after, count) = corrections_from_sightings(dataset, sensor)
+        print(f'{count} pairs of landmark sightings; mean chi-square of their disagreement '
+              f'{before:.3f} without corrections, {after:.3f} with: ' + ', '.join(
+                  f'{key} {value:g}' for key, value in corrections.items()))
+        print(f'(the noise and the filter choices: those of {CONFIG_PATH.name})')
+        if options.write or options.write_to:
+            target = Path(options.write_to) if options.write_to else CONFIG_PATH
+            target.write_text(config_with_corrections(corrections, (
+                f'# config/mrclam.yaml with the odometry corrections fitted on {dataset.name}, '
+                f'{fitted_on},\n# without the ground truth: tools/estimate_mrclam_noise.py '
+                '--reference sightings (docs/mrclam.md).\n')))
+            print(f'\nwrote {target}')
+        return 0
     if options.reference == 'slam':
         import tempfile
         if options.fit_span and fractions[0] > 0.0:
