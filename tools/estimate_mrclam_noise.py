@@ -711,6 +711,8 @@ def main(argv=None):
     except mrclam.MrclamError as err:
         print(f'estimate_mrclam_noise: error: {err}', file=sys.stderr)
         return 1
+    except ValueError as err:  # a malformed --robots
+        parser.error(str(err))
     whole = dataset
     fitted_on = 'the whole of it'
     if options.fit_span or options.fit_until_s is not None:
@@ -730,13 +732,10 @@ def main(argv=None):
               f'{before:.3f} without corrections, {after:.3f} with: ' + ', '.join(
                   f'{key} {value:g}' for key, value in corrections.items()))
         print(f'(the noise and the filter choices: those of {CONFIG_PATH.name})')
-        if options.write or options.write_to:
-            target = Path(options.write_to) if options.write_to else CONFIG_PATH
-            target.write_text(config_with_corrections(corrections, (
-                f'# config/mrclam.yaml with the odometry corrections fitted on {dataset.name}, '
-                f'{fitted_on},\n# without the ground truth: tools/estimate_mrclam_noise.py '
-                '--reference sightings (docs/mrclam.md).\n')))
-            print(f'\nwrote {target}')
+        write_config(options, config_with_corrections(corrections, (
+            f'# config/mrclam.yaml with the odometry corrections fitted on {dataset.name}, '
+            f'{fitted_on},\n# without the ground truth: tools/estimate_mrclam_noise.py '
+            '--reference sightings (docs/mrclam.md).\n')))
         return 0
     if options.reference == 'slam':
         import tempfile
@@ -760,11 +759,16 @@ def main(argv=None):
                   f'{key} {value:g}' for key, value in corrections.items()))
         figures['reference'] = (f'its own SLAM estimates (--reference slam, {options.passes} '
                                 'passes from no correction; the noise kept)')
+    write_config(options, config_text(figures))
+    return 0
+
+
+def write_config(options, text):
+    """Write ``text`` where --write / --write-to say, if they do."""
     if options.write or options.write_to:
         target = Path(options.write_to) if options.write_to else CONFIG_PATH
-        target.write_text(config_text(figures))
+        target.write_text(text)
         print(f'\nwrote {target}')
-    return 0
 
 
 def _real(value):
