@@ -221,12 +221,18 @@ def odometry_corrections(dataset, noisy_reference=False):
                          ** 2)) for lag in LAGS_S]
     lag = float(LAGS_S[int(np.argmin(mse))])
     sums = {name: windows(robot, lag)[1:] for name, robot in dataset.robots.items()}
+    if not all(sum(s[k] for s in sums.values()) for k in (1, 3, 5)):
+        raise ValueError('the fitted part has no 1 s window that turns, goes straight or turns '
+                         'throughout: fit on more of the data')
+
+    def ratio(a, b):  # per robot: NaN where a robot has no such window
+        return a / b if b else float('nan')
     scale = sum(s[0] for s in sums.values()) / sum(s[1] for s in sums.values())
     straight = sum(s[2] for s in sums.values()) / sum(s[3] for s in sums.values())
     turn_rate = sum(s[4] for s in sums.values()) / sum(s[5] for s in sums.values())
-    return (lag, float(scale), mse, {name: s[0] / s[1] for name, s in sums.items()},
+    return (lag, float(scale), mse, {name: ratio(s[0], s[1]) for name, s in sums.items()},
             float(straight), float(turn_rate),
-            {name: (s[2] / s[3], s[4] / s[5]) for name, s in sums.items()})
+            {name: (ratio(s[2], s[3]), ratio(s[4], s[5])) for name, s in sums.items()})
 
 
 def odometry_track(robot):
@@ -685,6 +691,14 @@ def fit_figures(dataset, margin, fitted_on, say=print, noisy_reference=False):
 
 
 def main(argv=None):
+    try:
+        return _main(argv)
+    except ValueError as err:  # too little data to fit
+        print(f'estimate_mrclam_noise: error: {err}', file=sys.stderr)
+        return 1
+
+
+def _main(argv):
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('dataset', nargs='?', default=str(DEFAULT_DATASET))
