@@ -462,9 +462,10 @@ def sighting_pairs(dataset, sensor):
                             dtype=np.int64)
         seen = np.isin(subjects, list(landmarks))
         t, subjects, z = robot.measurement_ns[seen], subjects[seen], robot.measurements[seen]
-        xy = np.column_stack([z[:, 0] * np.cos(z[:, 1]), z[:, 0] * np.sin(z[:, 1])])
-        variance = ((sensor['range_std_m'] + sensor['range_std_per_m'] * z[:, 0]) ** 2
-                    + (z[:, 0] * sensor['bearing_std_rad']) ** 2)
+        xy, covariances = mrclam.range_bearing_to_xy(
+            z[:, 0], z[:, 1], sensor['range_std_m'] + sensor['range_std_per_m'] * z[:, 0],
+            sensor['bearing_std_rad'])
+        variance = np.trace(covariances, axis1=1, axis2=2)  # of either coordinate, summed
         first, second = [], []
         for subject in np.unique(subjects):
             index = np.flatnonzero(subjects == subject)
@@ -489,9 +490,7 @@ def sighting_cost(pairs, lag, turn_speed, straight_speed, turn_rate):
         poses = mrclam.integrate_odometry(times, corrected.odometry, (0.0, 0.0, 0.0))
         at = mrclam.odometry_pose_at(np.clip((t - stamps[0]) / 1e9, times[0], times[-1]),
                                      times, corrected.odometry, poses)
-        c, s = np.cos(at[:, 2]), np.sin(at[:, 2])
-        points = at[:, :2] + np.column_stack([c * xy[:, 0] - s * xy[:, 1],
-                                              s * xy[:, 0] + c * xy[:, 1]])
+        points = at[:, :2] + np.einsum('jab,jb->ja', mrclam.rotation(at[:, 2]), xy)
         miss = points[second] - points[first]
         chi2 = np.sum(miss ** 2, axis=1) / (variance[first] + variance[second])
         total += float(np.minimum(chi2, PAIR_CHI2_CAP).sum())
@@ -521,17 +520,27 @@ def corrections_from_sightings(dataset, sensor):
                     x, best, improved = trial, cost, True
                     break
     names = ('odometry_lag_s', 'turn_speed_scale', 'straight_speed_scale', 'turn_rate_scale')
-    corrections = {name: round(float(v), 2 if name == 'odometry_lag_s' else 3)
-                   for name, v in zip(names, x)}
+    corrections = {name: rounded(name, float(v)) for name, v in zip(names, x)}
     return ({**corrections, 'measurement_delay_s': 0.0},
             (start, best, sum(p[4].size for p in pairs)))
+
+
+def rounded(key, value):
+    """A correction as the configuration writes it: the lag to 10 ms, the rest to 3 places."""
+    return round(value, 2 if key == 'odometry_lag_s' else 3)
+
+
+def shipped_config():
+    """config/mrclam.yaml as a dict."""
+    import yaml
+    return yaml.safe_load(CONFIG_PATH.read_text())
 
 
 def config_with_corrections(corrections, header=''):
     """The shipped configuration with these odometry and timing corrections (YAML; the
     shipped comments are not kept, ``header`` comes first)."""
     import yaml
-    config = yaml.safe_load(CONFIG_PATH.read_text())
+    config = shipped_config()
     config['import'].update(corrections)
     return header + yaml.safe_dump(config, sort_keys=False)
 
@@ -545,8 +554,7 @@ def first_guess_config(path):
 
 def keep_shipped_noise(figures):
     """``figures`` with the noise of the shipped file (see NOISE_KEYS)."""
-    import yaml
-    shipped = yaml.safe_load(CONFIG_PATH.read_text())
+    shipped = shipped_config()
     kept = {key: shipped[section][key] for section, keys in NOISE_KEYS.items() for key in keys}
     return {**figures, **kept, 'noise_kept': True}
 
@@ -568,15 +576,14 @@ def self_calibrate(dataset_dir, dataset, duration_s, passes, margin, workdir, ro
         used = yaml.safe_load(config_path.read_text())['import']
         series = offline.mrclam_run(dataset_dir, seed=0, config_path=config_path,
                                     robots=robots, duration_s=duration_s)
-        rmse = [float(np.sqrt(np.mean(np.sum(
-            (robot.estimated_poses[:, :2] - robot.true_poses[:, :2]) ** 2, axis=1))))
-            for robot in series.robots.values()]
+        rmse = [row[offline.SUMMARY_KEYS.index('pose_rmse_m')]
+                for row in offline.summary_rows(series).values()]
         reference = slam_reference(dataset, series)
         figures = keep_shipped_noise(fit_figures(
             reference, margin, f'{series.robots[next(iter(series.robots))].stamps_s.size} steps',
             say=lambda text: None, noisy_reference=True))
-        corrections = {key: round(used[key] + RELAXATION[key] * (figures[key] - used[key]),
-                                  2 if key == 'odometry_lag_s' else 3) for key in FIRST_GUESS}
+        corrections = {key: rounded(key, used[key] + RELAXATION[key] * (figures[key] - used[key]))
+                       for key in FIRST_GUESS}
         say(f'pass {index}: pose RMSE (for information only) '
             + ', '.join(f'{v:.3f}' for v in rmse) + ' m; fitted '
             + ', '.join(f'{key} {figures[key]:g}' for key in FIRST_GUESS) + '; next '
@@ -739,8 +746,7 @@ def _main(argv):
                                      if options.fit_span else ''))
     print(f'dataset {dataset.name}: robots {", ".join(dataset.robots)}; fitted on {fitted_on}')
     if options.reference == 'sightings':
-        import yaml
-        sensor = yaml.safe_load(CONFIG_PATH.read_text())['measurement_noise']
+        sensor = shipped_config()['measurement_noise']
         corrections, (before, after, count) = corrections_from_sightings(dataset, sensor)
         print(f'{count} pairs of landmark sightings; mean chi-square of their disagreement '
               f'{before:.3f} without corrections, {after:.3f} with: ' + ', '.join(
