@@ -106,6 +106,12 @@ _used_domains = collections.deque()
 _domain_rng = random.Random(os.getpid() ^ time.time_ns())
 
 os.environ.setdefault('ROS_PYTHON_CHECK_FIELDS', '1')
+try:
+    from fastslam_util.dds import use_profile
+except ImportError:  # the cores' tests run without the workspace
+    pass
+else:  # the nodes' DDS timings for this process's own nodes and every process it starts
+    use_profile()
 
 
 def _fresh_domain_id() -> int:

@@ -3,7 +3,9 @@
      FASTRTPS_DEFAULT_PROFILES_FILE with ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT (with
      LOCALHOST the rmw sets its own transports, shared memory included): UDPv4 on the
      loopback interface only, discovery through unicast to 127.0.0.1. No shared memory,
-     whose port locks a SIGKILLed process can leave held, blocking the others for good. -->
+     whose port locks a SIGKILLed process can leave held, blocking the others for good.
+     The timings are those of the nodes' own profile (fastslam_util/config/fastdds_profiles.xml,
+     which says why; tests/test_fastdds_profiles.py keeps them equal). -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -24,6 +26,9 @@
         </userTransports>
         <useBuiltinTransports>false</useBuiltinTransports>
         <builtin>
+          <discovery_config>
+            <leaseAnnouncement><sec>1</sec><nanosec>0</nanosec></leaseAnnouncement>
+          </discovery_config>
           <initialPeersList>
             <locator>
               <udpv4>
@@ -34,5 +39,15 @@
         </builtin>
       </rtps>
     </participant>
+    <data_reader profile_name="fastslam_reader" is_default_profile="true">
+      <times>
+        <heartbeatResponseDelay><sec>0</sec><nanosec>0</nanosec></heartbeatResponseDelay>
+      </times>
+    </data_reader>
+    <data_writer profile_name="fastslam_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+    </data_writer>
   </profiles>
 </dds>

@@ -138,7 +138,7 @@ LARGE_ARRAY = 1000  # entries of a very large array (one in LARGE_EVERY messages
 LARGE_EVERY = 50
 LARGE_DIRTY_EVERY = 10  # of the observation sets given bad entries (write_dirty_inputs)
 # Messages per topic in one burst, at most: within the receivers' transport buffers (one
-# larger is partly resent up to a heartbeat period, 3 s, later). A step's due messages go out
+# larger is partly resent up to a heartbeat period later). A step's due messages go out
 # in bursts, each acknowledged before the next.
 MAX_BATCH = 40
 ACK_TIMEOUT_S = 60.0  # for a burst to be acknowledged; the run waits meanwhile

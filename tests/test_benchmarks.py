@@ -88,6 +88,13 @@ FLEET_LINES = [
     rf'fleet_largest_real_time robots=(0|2) sizes=2 rate_hz=10 particles=20 steps=30 hosts=1 '
     rf'load_average={NUMBER}',
 ]
+START_UP_FIGURES = ''.join(rf' {name}={NUMBER}' for name in (
+    'wall_s', 'bring_up_s', 'feeder_wait_s', 'stepping_s', 'rest_s'))
+START_UP_LINES = [
+    rf'start_up scenario=paper_two_robots steps=10 profile=nodes run=1{START_UP_FIGURES}',
+    rf'start_up_median scenario=paper_two_robots steps=10 profile=nodes runs=1 '
+    rf'load_average={NUMBER}{START_UP_FIGURES}',
+]
 # (arguments besides --quick, the figure lines in order, timeout [s])
 BENCHMARKS = {
     'bench_bag_load.py': ([], BAG_LOAD_LINES, 300),
@@ -96,6 +103,7 @@ BENCHMARKS = {
     'bench_fleet.py': (['--discovery', 'localhost'], FLEET_LINES, 300),
     'bench_fusion_loop.py': ([], FUSION_LOOP_LINES, 300),
     'bench_recorder.py': (['--domain-id', '{ROS_DOMAIN_ID}'], RECORDER_LINES, 300),
+    'bench_start_up.py': ([], START_UP_LINES, 300),
 }
 
 

@@ -42,21 +42,21 @@ PER_TOPIC = 2000
 # The player's robot1 status input: the fuzzer passes robot1's statuses on there.
 GATE = '/fuzz_gate/robot1/status'
 # The fuzzer waits for each step's garbage to be acknowledged; a reliable writer's readers
-# acknowledge on its heartbeat, every 3 s by default: the fuzzer's writers beat every 20 ms.
-FUZZER_WRITERS = """    <data_writer profile_name="input_fuzzer_writer" is_default_profile="true">
-      <times>
-        <heartbeatPeriod><sec>0</sec><nanosec>20000000</nanosec></heartbeatPeriod>
-      </times>
-    </data_writer>
-  </profiles>"""
+# acknowledge on its heartbeat, every 100 ms in the nodes' profile: the fuzzer's writers beat
+# every 20 ms.
+NODES_HEARTBEAT = '<heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>'
+FUZZER_HEARTBEAT = '<heartbeatPeriod><sec>0</sec><nanosec>20000000</nanosec></heartbeatPeriod>'
 
 
 def fuzzer_environment(env, folder):
     """``env`` (loopback UDP only) with the fuzzer's writers heartbeating every 20 ms."""
     profile = folder / 'fuzzer_profile.xml'
-    profile.write_text(LOOPBACK_UDP_ONLY_PROFILE.read_text().replace('  </profiles>',
-                                                                     FUZZER_WRITERS))
+    text = LOOPBACK_UDP_ONLY_PROFILE.read_text()
+    assert text.count(NODES_HEARTBEAT) == 1, 'the loopback profile sets no writer heartbeat'
+    profile.write_text(text.replace(NODES_HEARTBEAT, FUZZER_HEARTBEAT))
     return dict(env, FASTRTPS_DEFAULT_PROFILES_FILE=str(profile))
+
+
 # Odometry jumps of the garbage exceed these; the scenario's controls are below 0.1 m and
 # 0.07 rad per step.
 BOUNDS = {'max_step_distance_m': 0.5, 'max_step_rotation_rad': 0.5}

@@ -22,6 +22,8 @@ import collections
 import os
 import time
 
+from fastslam_util.dds import use_profile
+
 # The node name of each executable a run starts (their own defaults).
 NODE_NAMES = {'bag_recorder': 'bag_recorder', 'landmark_broker': 'landmark_broker',
               'fastslam_node': 'fastslam', 'world_simulator': 'world_simulator',
@@ -36,6 +38,7 @@ def _ros_context(domain):
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
+    use_profile()  # the nodes' discovery timings: the runner discovers them as fast
     context = Context()
     rclpy.init(context=context, domain_id=domain,
                signal_handler_options=SignalHandlerOptions.NO)

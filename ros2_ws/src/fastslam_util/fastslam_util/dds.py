@@ -1,9 +1,13 @@
 """The DDS settings the nodes run with: the Fast DDS profile of this package.
 
 ``config/fastdds_profiles.xml`` (installed in ``share/fastslam_util/config``) sets what ROS QoS
-cannot: reliable readers acknowledge at once (the file says why). Fast DDS reads it from
-``FASTRTPS_DEFAULT_PROFILES_FILE`` when a process starts, so whoever starts nodes puts it in
-their environment (:func:`dds_environment`); a user's own profile file is left alone.
+cannot: reliable readers acknowledge at once, writers heartbeat every 100 ms, participants
+announce themselves every second (the file says why). Fast DDS reads it from
+``FASTRTPS_DEFAULT_PROFILES_FILE`` when a process creates its first participant: every node
+takes it itself before ``rclpy.init`` (:func:`use_profile`, from ``fastslam_util.node.run_node``),
+and so do the runner's own participant and the benchmarks, whoever started them (``ros2 run``,
+a launch file, by hand); whoever starts other processes puts it in their environment
+(:func:`dds_environment`). A user's own profile file, or another middleware, is left alone.
 """
 import os
 from pathlib import Path
@@ -30,6 +34,12 @@ def profile_setting(env=None):
             and not any(env.get(name) for name in USER_PROFILE_VARIABLES)):
         return {PROFILES_VARIABLE: str(profiles_path())}
     return {}
+
+
+def use_profile():
+    """Load the nodes' profile in this process (call before ``rclpy.init``): sets
+    :func:`profile_setting` in ``os.environ``, which Fast DDS reads at its first participant."""
+    os.environ.update(profile_setting())
 
 
 def dds_environment(env=None):

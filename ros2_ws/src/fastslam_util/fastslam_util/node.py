@@ -27,6 +27,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from .dds import use_profile
+
 PROFILE_DIR_VARIABLE = 'FASTSLAM_PROFILE_DIR'
 
 SPIN_TIMEOUT_S = 0.1  # also how soon a stop signal is acted on
@@ -114,6 +116,7 @@ def run_node(node_class, args=None, *, prog, description, epilog=None, expected_
         argparse.ArgumentParser(prog=prog, description=description, epilog=epilog,
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
                                 ).parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+        use_profile()
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except RuntimeError as error:  # rclpy's RCLError, e.g. an unreadable --params-file
         print(f'{prog}: error: {rcl_reason(error)}', file=sys.stderr)

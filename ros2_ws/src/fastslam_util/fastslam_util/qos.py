@@ -2,8 +2,10 @@
 
 A reliable writer re-sends a sample until every matched reader acknowledged it, but a
 KEEP_LAST history drops its oldest sample when full, acknowledged or not, and Fast DDS
-collects acknowledgements with its heartbeats, every 3 s. So the depth of a writer's
-history is a matter of time, not of bursts: it must hold a few seconds of samples, or one
+collects acknowledgements with its heartbeats (every 100 ms in the nodes' profile,
+fastslam_util/config/fastdds_profiles.xml; 3 s by Fast DDS's default, which a user's own
+profile keeps). So the depth of a writer's history is a matter of time, not of bursts: it
+must hold a few seconds of samples, or one
 that a loaded reader (a recorder) missed can no longer be re-sent. Volatile writers free
 acknowledged samples, so a depth costs memory only while a reader lags; transient-local
 ones keep ``depth`` samples for late joiners. The depths each node chose, and what
@@ -15,8 +17,9 @@ from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 #: Longest wait [s] of a latest-state writer for its subscribers to acknowledge the sample
-#: it is about to replace (publish_latest): longer than Fast DDS's heartbeat period (3 s),
-#: after which a reader that missed the sample asks for it again.
+#: it is about to replace (publish_latest): longer than Fast DDS's default heartbeat period
+#: (3 s; a user's own profile may keep it), after which a reader that missed the sample asks
+#: for it again.
 LATEST_STATE_HOLD_S = 4.0
 
 

@@ -44,6 +44,17 @@ def test_the_environment_gets_the_installed_profile_unless_it_names_its_own():
         assert dds.profile_setting(own) == {}
 
 
+def test_a_process_takes_the_profile_itself_unless_it_names_its_own(monkeypatch):
+    monkeypatch.delenv(dds.PROFILES_VARIABLE, raising=False)
+    monkeypatch.delenv('FASTDDS_DEFAULT_PROFILES_FILE', raising=False)
+    monkeypatch.delenv('RMW_IMPLEMENTATION', raising=False)
+    dds.use_profile()
+    assert dds.os.environ[dds.PROFILES_VARIABLE] == str(dds.profiles_path())
+    monkeypatch.setenv(dds.PROFILES_VARIABLE, '/mine.xml')
+    dds.use_profile()
+    assert dds.os.environ[dds.PROFILES_VARIABLE] == '/mine.xml'
+
+
 def test_fast_dds_reads_the_profile_and_a_node_talks_with_it(ros_env, tmp_path):
     ros_env.pop(dds.PROFILES_VARIABLE, None)
     good = run_probe(dds.dds_environment(ros_env))
