@@ -17,7 +17,9 @@ run, from its run.yaml and the runner's own wall time:
 
 then the median of each over the runs. ``--fast-dds-defaults`` runs the nodes with an empty
 Fast DDS profile (Fast DDS's defaults) instead of the nodes' profile
-(fastslam_util/config/fastdds_profiles.xml), so that the two can be compared. The ROS domain
+(fastslam_util/config/fastdds_profiles.xml), so that the two can be compared; a profile
+named by FASTRTPS_DEFAULT_PROFILES_FILE is used instead of the nodes' and named in the
+lines. The ROS domain
 is the runner's choice (ROS_DOMAIN_ID if set). --quick: one run of 10 steps.
 """
 import argparse
@@ -32,7 +34,7 @@ from pathlib import Path
 import yaml
 
 from fastslam_bringup.launcher import executable
-from fastslam_util.dds import PROFILES_VARIABLE
+from fastslam_util.dds import PROFILES_VARIABLE, profiles_path
 
 EMPTY_PROFILE = ('<?xml version="1.0" encoding="UTF-8" ?>\n'
                  '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"/>\n')
@@ -71,7 +73,9 @@ def main():
     args = parser.parse_args()
     if args.quick:
         args.steps, args.runs = 10, 1
-    profile = 'fast_dds_defaults' if args.fast_dds_defaults else 'nodes'
+    named = os.environ.get(PROFILES_VARIABLE)  # a profile of the user's own replaces the nodes'
+    profile = ('fast_dds_defaults' if args.fast_dds_defaults else
+               Path(named).name if named and Path(named) != profiles_path() else 'nodes')
     with tempfile.TemporaryDirectory(prefix='bench_start_up_') as folder:
         env = dict(os.environ)
         if args.fast_dds_defaults:
