@@ -5,12 +5,19 @@ recorded synchronous run: tests/test_offline_pipeline.py), evaluated as a record
 Thresholds are those docs/consistency.md states; today's figures clear them with a margin
 that a real regression (a planted bug, a configuration that no longer carries the pose's
 uncertainty into the map) does not.
+
+The NEES bands are two-sided. Above: issue 22's bounds of honesty (pose 3.8, landmarks 2.6,
+ideal 3 and 2): a filter more confident than that is overconfident. Below: three standard
+errors (over the robot-seeds) under today's means, which are conservative (over seeds 1-10
+of paper_two_robots: pose NEES 1.78, standard error 0.16; landmarks 0.64, 0.10): a change
+that makes the covariances larger still fails, and honest ones (issue 22's lower bounds, 2.2
+and 1.4) are not reached yet.
 """
 import numpy as np
 import pytest
 from fastslam_bringup import offline
 
-PAPER_SEEDS = (1, 2, 3, 4, 5)
+PAPER_SEEDS = tuple(range(1, 11))
 FOUR_ROBOT_SEEDS = (1, 2, 3)
 SHIPPED_SEED = 7  # every shipped scenario's own seed
 
@@ -29,12 +36,12 @@ def paper_default():
 
 def test_the_pose_is_inside_its_95_percent_bound_at_90_percent_of_the_steps(paper_default):
     assert paper_default['pose_nees_within_95'] >= 0.90
-    assert 1.0 <= paper_default['pose_nees_mean'] <= 4.5  # honest, not inflated: ideal 3
+    assert 1.3 <= paper_default['pose_nees_mean'] <= 3.8  # ideal 3 (module docstring)
 
 
 def test_final_map_landmarks_are_inside_their_bound_at_90_percent(paper_default):
     assert paper_default['landmark_nees_within_95'] >= 0.90
-    assert 0.3 <= paper_default['landmark_nees_mean'] <= 3.5  # ideal 2
+    assert 0.35 <= paper_default['landmark_nees_mean'] <= 2.6  # ideal 2 (module docstring)
 
 
 def test_accuracy_does_not_pay_for_it(paper_default):
@@ -46,6 +53,9 @@ def test_four_robots_are_consistent_too():
     summary = mean_summary('four_robots', FOUR_ROBOT_SEEDS)
     assert summary['pose_nees_within_95'] >= 0.90
     assert summary['landmark_nees_within_95'] >= 0.90
+    # (seeds 1-3: pose NEES 2.56, standard error 0.56; landmarks 1.27, 0.27)
+    assert 1.0 <= summary['pose_nees_mean'] <= 3.8
+    assert 0.45 <= summary['landmark_nees_mean'] <= 2.6
 
 
 def test_the_reports_configuration_stays_available_and_is_overconfident():
