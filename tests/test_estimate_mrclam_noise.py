@@ -17,7 +17,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tools'))
 estimate = pytest.importorskip('estimate_mrclam_noise')
-from fastslam_mrclam import mrclam  # noqa: E402
+from fastslam_mrclam import mrclam_conversion, mrclam_files, mrclam_geometry  # noqa: E402
 
 START_NS = 10 ** 18
 EMPTY = np.zeros(0, dtype=np.int64)
@@ -35,10 +35,10 @@ def true_motion(t, lag_s, turn_speed, straight_speed, turn_rate, alternate=True)
             else np.ones_like(t))
     commands = np.column_stack([np.where(turning, 0.05, 0.1), np.where(turning, 0.4 * sign, 0.0)])
     acting = commands[np.clip(np.searchsorted(t + lag_s, t, side='right') - 1, 0, None)].copy()
-    acting[:, 0] *= np.where(np.abs(acting[:, 1]) > mrclam.TURN_RATE_MIN_RAD_S, turn_speed,
+    acting[:, 0] *= np.where(np.abs(acting[:, 1]) > mrclam_conversion.TURN_RATE_MIN_RAD_S, turn_speed,
                              straight_speed)
     acting[:, 1] *= turn_rate
-    return commands, mrclam.integrate_odometry(t, acting, (0.0, 0.0, 0.0))
+    return commands, mrclam_geometry.integrate_odometry(t, acting, (0.0, 0.0, 0.0))
 
 
 def synthetic_robot(rng, jitter_m, duration_s=400.0, **corrections):
@@ -50,12 +50,12 @@ def synthetic_robot(rng, jitter_m, duration_s=400.0, **corrections):
     truth = truth[::13]
     reference = truth + rng.normal(size=truth.shape) * [jitter_m, jitter_m, jitter_m / 2]
     ns = START_NS + np.round(t * 1e9).astype(np.int64)
-    return mrclam.RobotData('robot1', 1, ns[::13], reference, ns, commands, EMPTY, EMPTY,
+    return mrclam_files.RobotData('robot1', 1, ns[::13], reference, ns, commands, EMPTY, EMPTY,
                             np.zeros((0, 2)))
 
 
 def corrections(robot, noisy_reference):
-    dataset = mrclam.Dataset('synthetic', {}, EMPTY, np.zeros((0, 2)), np.zeros((0, 2)),
+    dataset = mrclam_files.Dataset('synthetic', {}, EMPTY, np.zeros((0, 2)), np.zeros((0, 2)),
                              {'robot1': robot})
     lag, turn_speed, _, _, straight_speed, turn_rate, _ = estimate.odometry_corrections(
         dataset, noisy_reference)
@@ -75,16 +75,16 @@ def sighting_world(rng, duration_s=300.0):
     sighted = np.arange(0, t.size, 16)
     rows = []
     for k in sighted:
-        seen = mrclam.predicted_range_bearing(np.repeat(truth[k:k + 1], ids.size, axis=0),
+        seen = mrclam_geometry.predicted_range_bearing(np.repeat(truth[k:k + 1], ids.size, axis=0),
                                               positions)
         inside = (seen[:, 0] < 5.0) & (np.abs(seen[:, 1]) < np.pi / 2)
         for index in np.flatnonzero(inside):
             rows.append((k, ids[index], *(seen[index] + rng.normal(size=2) * [0.05, 0.01])))
     rows = np.array(rows)
     ns = START_NS + np.round(t * 1e9).astype(np.int64)
-    robot = mrclam.RobotData('robot1', 1, ns, truth, ns, commands, ns[rows[:, 0].astype(int)],
+    robot = mrclam_files.RobotData('robot1', 1, ns, truth, ns, commands, ns[rows[:, 0].astype(int)],
                              rows[:, 1].astype(np.int64), rows[:, 2:4])
-    return mrclam.Dataset('synthetic', {int(i): int(i) for i in ids}, ids, positions,
+    return mrclam_files.Dataset('synthetic', {int(i): int(i) for i in ids}, ids, positions,
                           np.zeros_like(positions), {'robot1': robot})
 
 
@@ -115,7 +115,7 @@ def test_projected_speed_scales_are_not_biased_by_a_jittering_reference():
 
 def test_the_slam_reference_replaces_the_poses_and_the_survey():
     robot = synthetic_robot(np.random.default_rng(3), 0.0)
-    dataset = mrclam.Dataset('synthetic', {}, np.array([6, 7, 8]), np.zeros((3, 2)),
+    dataset = mrclam_files.Dataset('synthetic', {}, np.array([6, 7, 8]), np.zeros((3, 2)),
                              np.zeros((3, 2)), {'robot1': robot})
     stamps_s = np.array([1.0e9, 1.0e9 + 0.2])
     poses = np.array([[1.0, 2.0, 0.1], [1.1, 2.0, 0.2]])

@@ -65,7 +65,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO / 'ros2_ws' / 'src' / package)
                 for package in ('fastslam_util', 'fastslam_mrclam')]
 
-from fastslam_mrclam import mrclam  # noqa: E402
+from fastslam_mrclam import mrclam_conversion, mrclam_files, mrclam_geometry  # noqa: E402
 from fastslam_util.rules import wrap_angle  # noqa: E402
 
 DEFAULT_DATASET = REPO.parent / 'shared' / 'datasets' / 'mrclam' / 'MRCLAM_Dataset7'
@@ -124,7 +124,7 @@ RELAXATION = dict(odometry_lag_s=1.0, turn_speed_scale=2.0, straight_speed_scale
 def dataset_span(dataset, start_fraction=0.0, end_fraction=1.0, until_s=None):
     """``dataset`` with only the rows in a part of its step grid's span, and the part [ns].
 
-    The span is the robots' common odometry span (``mrclam.step_grid``'s ``t0`` to the
+    The span is the robots' common odometry span (``mrclam_conversion.step_grid``'s ``t0`` to the
     earliest last odometry time); the part is fractions ``[start_fraction, end_fraction)``
     of it, or its first ``until_s`` seconds. Odometry, ground truth and measurement rows
     outside the part are left out (the landmark survey and barcodes are kept).
@@ -191,11 +191,11 @@ def odometry_corrections(dataset, noisy_reference=False):
                                 np.interp(grid, truth_t, np.unwrap(robot.ground_truth[:, 2]))])
         heading_error = np.diff(true[:, 2]) - np.diff(np.interp(grid, t, heading))
         turning = np.abs(np.interp(grid[:-1] + FIT_WINDOW_S / 2, t, robot.odometry[:, 1])
-                         ) > mrclam.TURN_RATE_MIN_RAD_S
+                         ) > mrclam_conversion.TURN_RATE_MIN_RAD_S
         chord = np.hypot(*np.diff(true[:, :2], axis=0).T)
         commanded = np.diff(np.interp(grid, t, distance))
         if noisy_reference:  # displacement along the commanded one, each in its start frame
-            track = mrclam.integrate_odometry(t, robot.odometry, (0.0, 0.0, 0.0))
+            track = mrclam_geometry.integrate_odometry(t, robot.odometry, (0.0, 0.0, 0.0))
             track = np.column_stack([np.interp(grid, t, track[:, 0]),
                                      np.interp(grid, t, track[:, 1]),
                                      np.interp(grid, t, np.unwrap(track[:, 2]))])
@@ -206,7 +206,7 @@ def odometry_corrections(dataset, noisy_reference=False):
             commanded = length
         # time spent turning in each window: straight windows have none, turning ones all
         turn_time = np.concatenate([[0.0], np.cumsum(
-            (np.abs(robot.odometry[:-1, 1]) > mrclam.TURN_RATE_MIN_RAD_S) * dt)])
+            (np.abs(robot.odometry[:-1, 1]) > mrclam_conversion.TURN_RATE_MIN_RAD_S) * dt)])
         turned = np.diff(np.interp(grid, t, turn_time))
         speed = np.interp(grid[:-1] + FIT_WINDOW_S / 2, t, robot.odometry[:, 0])
         straight = (turned < 1e-6) & (speed > 0.01)
@@ -238,10 +238,10 @@ def odometry_corrections(dataset, noisy_reference=False):
 def odometry_track(robot):
     """A robot's odometry times [s] from its first row, increments dt, the true poses at its
     rows and its dead-reckoned poses from the first true one."""
-    stamps, _ = mrclam.strictly_increasing(robot.odometry_ns)
-    truth = mrclam.interpolate_poses(stamps, robot.ground_truth_ns, robot.ground_truth)
+    stamps, _ = mrclam_conversion.strictly_increasing(robot.odometry_ns)
+    truth = mrclam_geometry.interpolate_poses(stamps, robot.ground_truth_ns, robot.ground_truth)
     times = (stamps - stamps[0]) / 1e9
-    return times, np.diff(times), truth, mrclam.integrate_odometry(times, robot.odometry,
+    return times, np.diff(times), truth, mrclam_geometry.integrate_odometry(times, robot.odometry,
                                                                    truth[0])
 
 
@@ -331,10 +331,10 @@ def measurement_delay(dataset, half_window_s=0.05, command_rates=None):
                             dtype=np.int64)
         seen = np.isin(subjects, list(truth))
         t = robot.measurement_ns[seen]
-        poses = mrclam.interpolate_poses(t, robot.ground_truth_ns, robot.ground_truth)
-        before = mrclam.interpolate_poses(t - offset, robot.ground_truth_ns, robot.ground_truth)
-        after = mrclam.interpolate_poses(t + offset, robot.ground_truth_ns, robot.ground_truth)
-        predicted = mrclam.predicted_range_bearing(
+        poses = mrclam_geometry.interpolate_poses(t, robot.ground_truth_ns, robot.ground_truth)
+        before = mrclam_geometry.interpolate_poses(t - offset, robot.ground_truth_ns, robot.ground_truth)
+        after = mrclam_geometry.interpolate_poses(t + offset, robot.ground_truth_ns, robot.ground_truth)
+        predicted = mrclam_geometry.predicted_range_bearing(
             poses, np.array([truth[s] for s in subjects[seen].tolist()]).reshape(-1, 2))
         residual = robot.measurements[seen] - predicted
         residual[:, 1] = wrap_angle(residual[:, 1])
@@ -358,7 +358,7 @@ def odometry_statistics(dataset):
     for robot in dataset.robots.values():
         times, dt, truth, odometry = odometry_track(robot)
         commanded = np.stack([robot.odometry[:-1, 0] * dt, robot.odometry[:-1, 1] * dt], -1)
-        true_controls = mrclam.control_between(truth[:-1], truth[1:])
+        true_controls = mrclam_geometry.control_between(truth[:-1], truth[1:])
         residual = true_controls - commanded
         residual[:, 1] = wrap_angle(residual[:, 1])
         increments.append(residual[dt < MAX_INCREMENT_S])
@@ -383,22 +383,22 @@ def measurement_residuals(dataset):
         subjects = np.array([dataset.barcodes.get(int(b), -1)
                              for b in robot.measurement_barcodes], dtype=np.int64)
         seen = np.isin(subjects, list(truth))
-        poses = mrclam.interpolate_poses(robot.measurement_ns[seen], robot.ground_truth_ns,
+        poses = mrclam_geometry.interpolate_poses(robot.measurement_ns[seen], robot.ground_truth_ns,
                                          robot.ground_truth)
-        predicted = mrclam.predicted_range_bearing(
+        predicted = mrclam_geometry.predicted_range_bearing(
             poses, np.array([truth[s] for s in subjects[seen].tolist()]).reshape(-1, 2))
         residual = robot.measurements[seen] - predicted
         residual[:, 1] = wrap_angle(residual[:, 1])
         landmark_rows.append(np.column_stack([residual, robot.measurements[seen, 0]]))
         gaps.append(np.diff(np.unique(robot.measurement_ns[seen])) / 1e9)
-        for index in np.flatnonzero(np.isin(subjects, list(mrclam.ROBOT_SUBJECTS))):
+        for index in np.flatnonzero(np.isin(subjects, list(mrclam_files.ROBOT_SUBJECTS))):
             other = dataset.robots.get(f'robot{subjects[index]}')
             if other is None:
                 continue
             t = robot.measurement_ns[index:index + 1]
-            me = mrclam.interpolate_poses(t, robot.ground_truth_ns, robot.ground_truth)
-            them = mrclam.interpolate_poses(t, other.ground_truth_ns, other.ground_truth)
-            e = robot.measurements[index] - mrclam.predicted_range_bearing(me, them[:, :2])[0]
+            me = mrclam_geometry.interpolate_poses(t, robot.ground_truth_ns, robot.ground_truth)
+            them = mrclam_geometry.interpolate_poses(t, other.ground_truth_ns, other.ground_truth)
+            e = robot.measurements[index] - mrclam_geometry.predicted_range_bearing(me, them[:, :2])[0]
             robot_rows.append((e[0], wrap_angle(e[1]), robot.measurements[index, 0]))
     return (np.concatenate(landmark_rows), np.array(robot_rows).reshape(-1, 3),
             np.concatenate(gaps))
@@ -462,7 +462,7 @@ def sighting_pairs(dataset, sensor):
                             dtype=np.int64)
         seen = np.isin(subjects, list(landmarks))
         t, subjects, z = robot.measurement_ns[seen], subjects[seen], robot.measurements[seen]
-        xy, covariances = mrclam.range_bearing_to_xy(
+        xy, covariances = mrclam_geometry.range_bearing_to_xy(
             z[:, 0], z[:, 1], sensor['range_std_m'] + sensor['range_std_per_m'] * z[:, 0],
             sensor['bearing_std_rad'])
         variance = np.trace(covariances, axis1=1, axis2=2)  # of either coordinate, summed
@@ -484,13 +484,13 @@ def sighting_cost(pairs, lag, turn_speed, straight_speed, turn_rate):
     the two of a pair should coincide, a landmark being where it was."""
     total, count = 0.0, 0
     for robot, t, xy, variance, first, second in pairs:
-        corrected = mrclam.corrected_odometry(robot, lag, turn_speed, straight_speed, turn_rate)
-        stamps, _ = mrclam.strictly_increasing(corrected.odometry_ns)
+        corrected = mrclam_conversion.corrected_odometry(robot, lag, turn_speed, straight_speed, turn_rate)
+        stamps, _ = mrclam_conversion.strictly_increasing(corrected.odometry_ns)
         times = (stamps - stamps[0]) / 1e9
-        poses = mrclam.integrate_odometry(times, corrected.odometry, (0.0, 0.0, 0.0))
-        at = mrclam.odometry_pose_at(np.clip((t - stamps[0]) / 1e9, times[0], times[-1]),
+        poses = mrclam_geometry.integrate_odometry(times, corrected.odometry, (0.0, 0.0, 0.0))
+        at = mrclam_geometry.odometry_pose_at(np.clip((t - stamps[0]) / 1e9, times[0], times[-1]),
                                      times, corrected.odometry, poses)
-        points = at[:, :2] + np.einsum('jab,jb->ja', mrclam.rotation(at[:, 2]), xy)
+        points = at[:, :2] + np.einsum('jab,jb->ja', mrclam_geometry.rotation(at[:, 2]), xy)
         miss = points[second] - points[first]
         chi2 = np.sum(miss ** 2, axis=1) / (variance[first] + variance[second])
         total += float(np.minimum(chi2, PAIR_CHI2_CAP).sum())
@@ -614,7 +614,7 @@ def fit_figures(dataset, margin, fitted_on, say=print, noisy_reference=False):
               f'{a:.3f}/{b:.3f}' for a, b in robot_straight.values()) + ')')
     say(f'  measurement delay (bearing residual against the true turn rate): {delay * 1e3:.0f} ms')
     corrected = dataclasses.replace(dataset, robots={
-        name: mrclam.delayed_measurements(mrclam.corrected_odometry(
+        name: mrclam_conversion.delayed_measurements(mrclam_conversion.corrected_odometry(
             robot, lag, turn_scale, straight_scale, turn_rate_scale), delay)
         for name, robot in dataset.robots.items()})
     odo = odometry_statistics(corrected)
@@ -663,7 +663,7 @@ def fit_figures(dataset, margin, fitted_on, say=print, noisy_reference=False):
           f'{np.sqrt(rate * 100 * motion_noise[3]):.2f} rad (1 sigma) in 100 s')
 
     landmarks, robots, gaps = measurement_residuals(dataclasses.replace(dataset, robots={
-        name: mrclam.delayed_measurements(robot, delay) for name, robot in dataset.robots.items()}))
+        name: mrclam_conversion.delayed_measurements(robot, delay) for name, robot in dataset.robots.items()}))
     inliers, median, scale = inliers_of(landmarks)
     a, b, bins = fit_range_noise(landmarks[inliers])
     bearing_std = float(landmarks[inliers, 1].std())
@@ -727,9 +727,9 @@ def _main(argv):
                         help='SLAM runs of --reference slam (default %(default)s)')
     options = parser.parse_args(argv)
     try:
-        dataset = mrclam.load_dataset(options.dataset, options.robots and
-                                      mrclam.parse_robot_selection(options.robots))
-    except mrclam.MrclamError as err:
+        dataset = mrclam_files.load_dataset(options.dataset, options.robots and
+                                      mrclam_files.parse_robot_selection(options.robots))
+    except mrclam_files.MrclamError as err:
         print(f'estimate_mrclam_noise: error: {err}', file=sys.stderr)
         return 1
     except ValueError as err:  # a malformed --robots
@@ -840,7 +840,7 @@ import:
   # are 4500 steps to replay. import_mrclam --step-period-s overrides it.
   step_period_s: 0.2
   max_range_m: null               # drop landmark measurements beyond this [m]; null keeps all
-  # Odometry corrections (fastslam_mrclam/mrclam.py): the rows are commands, which the robots follow
+  # Odometry corrections (fastslam_mrclam/mrclam_conversion.py): the rows are commands, which the robots follow
   # late and, in turns, slower than commanded. odometry_lag_s: the lag (0-0.4 s, 0.02 s steps)
   # that minimises the mean square error of the commanded heading change against the true one
   # over 1 s windows ({min(f['lag_mse']):.2e} rad^2; {f['lag_mse'][0]:.2e} without). turn_speed_scale: true over

@@ -38,7 +38,7 @@ import:
   # are 4500 steps to replay. import_mrclam --step-period-s overrides it.
   step_period_s: 0.2
   max_range_m: null               # drop landmark measurements beyond this [m]; null keeps all
-  # Odometry corrections (fastslam_mrclam/mrclam.py): the rows are commands, which the robots follow
+  # Odometry corrections (fastslam_mrclam/mrclam_conversion.py): the rows are commands, which the robots follow
   # late and, in turns, slower than commanded. odometry_lag_s: the lag (0-0.4 s, 0.02 s steps)
   # that minimises the mean square error of the commanded heading change against the true one
   # over 1 s windows (1.93e-03 rad^2; 4.09e-03 without). turn_speed_scale: true over

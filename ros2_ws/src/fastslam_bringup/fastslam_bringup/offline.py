@@ -242,12 +242,12 @@ def mrclam_run(dataset_dir, seed=0, particles=100, strategy=BrokerConfig.strateg
     their start (the first ground-truth pose, which the evaluation still uses), as
     :func:`run_pipeline`, or ``ALL_ROBOTS``.
     """
-    from fastslam_mrclam import import_mrclam, mrclam
+    from fastslam_mrclam import import_mrclam, mrclam_conversion, mrclam_files
     config_path = config_path or import_mrclam.default_config_path()
     config = import_mrclam.load_config(config_path)
-    dataset = mrclam.load_dataset(dataset_dir, mrclam.parse_robot_selection(robots)
+    dataset = mrclam_files.load_dataset(dataset_dir, mrclam_files.parse_robot_selection(robots)
                                   if robots else None)
-    conversion = mrclam.convert(dataset, import_mrclam.conversion_options(
+    conversion = mrclam_conversion.convert(dataset, import_mrclam.conversion_options(
         config, config_path, duration_s=duration_s))
     parameters = import_mrclam.robot_parameters(config, list(conversion.robots))
     setups = {}
@@ -270,9 +270,9 @@ def mrclam_run(dataset_dir, seed=0, particles=100, strategy=BrokerConfig.strateg
 
 
 def _mrclam_steps(conversion):
-    from fastslam_mrclam import mrclam
+    from fastslam_mrclam import mrclam_geometry
     from fastslam_robot.core import Observations
-    truth = {name: mrclam.interpolate_poses(conversion.step_ends_ns, robot.ground_truth_ns,
+    truth = {name: mrclam_geometry.interpolate_poses(conversion.step_ends_ns, robot.ground_truth_ns,
                                             robot.ground_truth)
              for name, robot in conversion.robots.items()}
     rows = {name: 1 for name in conversion.robots}  # the first sample set the start

@@ -20,7 +20,7 @@ Writes OUT_BAG, a rosbag2 MCAP bag (zstd chunks), with per robot robotN (RobotN_
 
 and OUT_BAG/run.yaml (scenario, robots, steps, step period, seed and the FastSLAM node
 parameters of --config, which `run_scenario --replay` applies). Conventions: see
-fastslam_mrclam.mrclam. By default every step end without an odometry row gets an odometry
+fastslam_mrclam.mrclam_conversion. By default every step end without an odometry row gets an odometry
 sample (pose by the motion model of the row in progress): the bag player hands a robot a
 step's inputs only up to the step's end stamp, and the robot processes observations only
 once odometry reaches their stamp.
@@ -43,7 +43,7 @@ import yaml
 from fastslam_bag.bag_io import (LATCHED_QOS, VOLATILE_QOS, BagError, BagTopic, BagWriter,
                                  typestore_with_workspace_types)
 
-from . import mrclam
+from . import mrclam_conversion, mrclam_files
 
 PACKAGE = 'fastslam_mrclam'
 CONFIG_NAME = 'mrclam.yaml'
@@ -136,8 +136,8 @@ class MessageFactory:
 
     def header(self, stamp_ns, frame_id):
         stamp_ns = int(stamp_ns)
-        return self.Header(stamp=self.Time(sec=stamp_ns // mrclam.NS_PER_S,
-                                           nanosec=stamp_ns % mrclam.NS_PER_S),
+        return self.Header(stamp=self.Time(sec=stamp_ns // mrclam_conversion.NS_PER_S,
+                                           nanosec=stamp_ns % mrclam_conversion.NS_PER_S),
                            frame_id=frame_id)
 
     def pose(self, x, y, yaw):
@@ -290,13 +290,13 @@ def run_record(conversion, config, config_path, dataset_dir):
         'scenario': f'mrclam_{conversion.dataset_name}',
         'robots': list(conversion.robots),
         'steps': conversion.steps,
-        'step_period_s': conversion.step_period_ns / mrclam.NS_PER_S,
+        'step_period_s': conversion.step_period_ns / mrclam_conversion.NS_PER_S,
         'seed': 0,
         'robot_parameters': robot_parameters(config, conversion.robots),
         'mrclam_import': {
             'dataset': str(Path(dataset_dir).resolve()),
             'config': str(Path(config_path).resolve()),
-            'start_time_s': conversion.start_ns / mrclam.NS_PER_S,
+            'start_time_s': conversion.start_ns / mrclam_conversion.NS_PER_S,
             'duration_s': conversion.duration_s,
             'range_std_m': options.range_std_m,
             'range_std_per_m': options.range_std_per_m,
@@ -327,7 +327,7 @@ def _positive_float(text):
 
 def _robots(text):
     try:
-        return mrclam.parse_robot_selection(text)
+        return mrclam_files.parse_robot_selection(text)
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
 
@@ -339,7 +339,7 @@ def parse_args(argv):
     parser.add_argument('out_bag', help='bag folder to create (must not exist)')
     parser.add_argument('--step-period-s', type=_positive_float, default=None,
                         help='step period [s] (default: the config\'s import.step_period_s, '
-                             f'else {mrclam.DEFAULT_STEP_PERIOD_S})')
+                             f'else {mrclam_conversion.DEFAULT_STEP_PERIOD_S})')
     parser.add_argument('--robots', type=_robots, default=None,
                         help='comma-separated robots, 1-5 or robot1-robot5 (default: all in '
                              'the folder)')
@@ -357,7 +357,7 @@ def parse_args(argv):
 
 def conversion_options(config, config_path, step_period_s=None, duration_s=None,
                        step_end_odometry=True):
-    """The :class:`~fastslam_mrclam.mrclam.ConversionOptions` an mrclam.yaml asks for.
+    """The :class:`~fastslam_mrclam.mrclam_conversion.ConversionOptions` an mrclam.yaml asks for.
 
     Raises
     ------
@@ -365,9 +365,9 @@ def conversion_options(config, config_path, step_period_s=None, duration_s=None,
         A value of the file is invalid.
     """
     noise, settings = config['measurement_noise'], config['import']
-    options = mrclam.ConversionOptions(
+    options = mrclam_conversion.ConversionOptions(
         step_period_s=step_period_s or float(settings.get(
-            'step_period_s', mrclam.DEFAULT_STEP_PERIOD_S)),
+            'step_period_s', mrclam_conversion.DEFAULT_STEP_PERIOD_S)),
         range_std_m=float(noise['range_std_m']),
         range_std_per_m=float(noise['range_std_per_m']),
         bearing_std_rad=float(noise['bearing_std_rad']),
@@ -426,9 +426,9 @@ def import_dataset(options, say=lambda text: None):
     progress = Progress(say)
     try:
         progress.stage(f'reading {options.dataset_dir}')
-        dataset = mrclam.load_dataset(options.dataset_dir, options.robots)
+        dataset = mrclam_files.load_dataset(options.dataset_dir, options.robots)
         progress.stage(f'converting to steps of {chosen.step_period_s:g} s')
-        conversion = mrclam.convert(dataset, chosen)
+        conversion = mrclam_conversion.convert(dataset, chosen)
         if options.overwrite and out_bag.exists():
             shutil.rmtree(out_bag)
         progress.stage(f'writing {out_bag}')
@@ -497,7 +497,7 @@ def main(argv=None):
         check_dataset_folder(options.dataset_dir)
         conversion, counts = import_dataset(
             options, say=lambda text: print(f'import_mrclam: {text}', flush=True))
-    except (mrclam.MrclamError, BagError, ImportConfigError) as err:
+    except (mrclam_files.MrclamError, BagError, ImportConfigError) as err:
         print(f'import_mrclam: error: {err}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:
