@@ -6,6 +6,10 @@ per test in ``$FASTSLAM_TEST_CPU_DIR/cpu_<xdist worker>.jsonl``:
 
     FASTSLAM_TEST_CPU_DIR=/tmp/cpu PYTHONPATH=tools make test ARGS="-p pytest_cpu_per_test"
     python tools/pytest_cpu_per_test.py /tmp/cpu      # CPU per module, largest first
+
+The summary's first line also gives the CPU of ``GAUGE_MODULE``, offline numpy runs that no
+DDS or node setting touches: the machine's own speed varies (the same module took 25 s and
+43 s of CPU an hour apart, docs/testing.md), so two runs' times compare only beside it.
 """
 import argparse
 import collections
@@ -18,6 +22,7 @@ from pathlib import Path
 import pytest
 
 _files = {}
+GAUGE_MODULE = 'tests/test_fusion_estimates.py'
 
 
 def _cpu_s():
@@ -45,7 +50,8 @@ def main(folder):
         for line in path.read_text().splitlines():
             nodeid, cpu_s = json.loads(line)
             per_module[nodeid.split('::')[0]] += cpu_s
-    print(f'total {sum(per_module.values()):.0f} s CPU')
+    print(f'total {sum(per_module.values()):.0f} s CPU; machine speed gauge: {GAUGE_MODULE} '
+          f'{per_module.get(GAUGE_MODULE, float("nan")):.1f} s')
     for module, cpu_s in per_module.most_common():
         print(f'{cpu_s:7.1f} s  {module}')
 
