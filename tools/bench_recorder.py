@@ -38,6 +38,7 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
 from fastslam_bag.bag_reader import read_messages
+from fastslam_util.dds import use_profile
 
 MESSAGES = 20000  # per payload
 QUICK_MESSAGES = 500
@@ -123,6 +124,7 @@ def main():
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     os.environ.update(env)  # this process publishes on the same domain
+    use_profile()  # with the nodes' Fast DDS timings, as the recorder has them
     rclpy.init()
     rate = f'{args.rate_hz:.0f}/s' if args.rate_hz else 'as fast as possible'
     print(f'{args.messages} messages per payload on {args.topics} topics, {rate}, '
