@@ -32,8 +32,9 @@ from netns_hosts import Network, netns_unavailable  # noqa: E402 (tools/)
 
 UDP_ONLY_PROFILE = Path(__file__).with_name('fastdds_udp_only.xml')
 DISCOVERY_SERVER = REPO / 'tools' / 'discovery_server.sh'
+STEPS = 250  # past the robots' meeting (about step 170): fused maps cross the hosts too
 SCENARIO = ('--scenario', 'paper_two_robots', '--fusion', 'covariance_intersection',
-            '--seed', '3', '--no-evaluate')
+            '--seed', '3', '--steps', str(STEPS), '--no-evaluate')
 ROBOTS = ('robot1', 'robot2')
 HOSTS = ('world', *ROBOTS)  # world: simulator, broker and recorder
 DISCOVERY_PORT = 11811
@@ -155,7 +156,7 @@ def check_multi_host_run(run, network, before, processes, one_host):
     for robot in ROBOTS:
         np.testing.assert_array_equal(pose_rows(run, robot), pose_rows(reference, robot))
         np.testing.assert_array_equal(map_rows(run, robot), map_rows(reference, robot))
-        assert len(pose_rows(run, robot)) == 500
+        assert len(pose_rows(run, robot)) == STEPS
         # The recorder, in the world namespace, has every message the robot published and
         # the robot every input: their bytes must have crossed the robot's veth.
         sent, received = (after - first for after, first in
