@@ -3,9 +3,9 @@ stepping, and stopping.
 
     source setup_env.bash
     python tools/bench_start_up.py [--scenario paper_two_robots] [--steps 50] [--runs 5]
-        [--fast-dds-defaults] [--quick]
+        [--particles N] [--fusion STRATEGY] [--fast-dds-defaults] [--quick]
 
-Runs ``run_scenario --steps S --no-evaluate`` R times, one after the other, and prints per
+Runs ``run_scenario --steps S --no-evaluate`` R times (bench_fusion_loop's run), one after the other, and prints per
 run, from its run.yaml and the runner's own wall time:
 
 - ``bring_up_s``: from starting the processes until every managed node is active (their
@@ -19,42 +19,33 @@ then the median of each over the runs. ``--fast-dds-defaults`` runs the nodes wi
 Fast DDS profile (Fast DDS's defaults) instead of the nodes' profile
 (fastslam_util/config/fastdds_profiles.xml), so that the two can be compared; a profile
 named by FASTRTPS_DEFAULT_PROFILES_FILE is used instead of the nodes' and named in the
-lines. The ROS domain
-is the runner's choice (ROS_DOMAIN_ID if set). --quick: one run of 10 steps.
+lines. The ROS domain is the runner's choice (ROS_DOMAIN_ID if set). --quick: one run of 10
+steps.
 """
 import argparse
 import os
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-import yaml
-
-from fastslam_bringup.launcher import executable
+from fastslam_bringup.run_plan import DEFAULTS
 from fastslam_util.dds import PROFILES_VARIABLE, profiles_path
+
+from bench_fusion_loop import run_scenario  # noqa: E402 (tools/, beside this script)
 
 EMPTY_PROFILE = ('<?xml version="1.0" encoding="UTF-8" ?>\n'
                  '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"/>\n')
 FIGURES = ('wall_s', 'bring_up_s', 'feeder_wait_s', 'stepping_s', 'rest_s')
 
 
-def one_run(scenario, steps, out, env):
+def one_run(args, out, env):
     """Figures (FIGURES) of one run into ``out``."""
     started = time.monotonic()
-    result = subprocess.run([executable('fastslam_bringup', 'run_scenario'), '--scenario',
-                             scenario, '--steps', str(steps), '--no-evaluate', '--out', str(out),
-                             '--overwrite'], env=env, capture_output=True, text=True,
-                            timeout=600)
-    wall_s = time.monotonic() - started
-    if result.returncode != 0:
-        sys.exit(f'bench_start_up: the run failed:\n{result.stdout[-2000:]}{result.stderr[-2000:]}')
-    record = yaml.safe_load((out / 'run.yaml').read_text())
-    figures = {'wall_s': wall_s, 'bring_up_s': record['bring_up_s'],
+    record = run_scenario(args.scenario, args, out, env, args.steps)
+    figures = {'wall_s': time.monotonic() - started, 'bring_up_s': record['bring_up_s'],
                'feeder_wait_s': record['startup_s'], 'stepping_s': record['stepping_s']}
-    figures['rest_s'] = wall_s - sum(figures[name] for name in FIGURES[1:4])
+    figures['rest_s'] = figures['wall_s'] - sum(figures[name] for name in FIGURES[1:4])
     return figures
 
 
@@ -66,6 +57,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--scenario', default='paper_two_robots')
     parser.add_argument('--steps', type=int, default=50)
+    parser.add_argument('--particles', type=int, default=DEFAULTS['particles'])
+    parser.add_argument('--fusion', default=DEFAULTS['fusion'])
     parser.add_argument('--runs', type=int, default=5)
     parser.add_argument('--fast-dds-defaults', action='store_true',
                         help="an empty Fast DDS profile instead of the nodes' one")
@@ -84,7 +77,7 @@ def main():
             env[PROFILES_VARIABLE] = str(empty)
         runs = []
         for index in range(args.runs):
-            runs.append(one_run(args.scenario, args.steps, Path(folder, 'run'), env))
+            runs.append(one_run(args, Path(folder, 'run'), env))
             print(line(f'start_up scenario={args.scenario} steps={args.steps} profile={profile} '
                        f'run={index + 1}', runs[-1]), flush=True)
     medians = {name: statistics.median(run[name] for run in runs) for name in FIGURES}
