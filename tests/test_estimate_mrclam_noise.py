@@ -35,8 +35,8 @@ def true_motion(t, lag_s, turn_speed, straight_speed, turn_rate, alternate=True)
             else np.ones_like(t))
     commands = np.column_stack([np.where(turning, 0.05, 0.1), np.where(turning, 0.4 * sign, 0.0)])
     acting = commands[np.clip(np.searchsorted(t + lag_s, t, side='right') - 1, 0, None)].copy()
-    acting[:, 0] *= np.where(np.abs(acting[:, 1]) > mrclam_conversion.TURN_RATE_MIN_RAD_S, turn_speed,
-                             straight_speed)
+    turns = np.abs(acting[:, 1]) > mrclam_conversion.TURN_RATE_MIN_RAD_S
+    acting[:, 0] *= np.where(turns, turn_speed, straight_speed)
     acting[:, 1] *= turn_rate
     return commands, mrclam_geometry.integrate_odometry(t, acting, (0.0, 0.0, 0.0))
 
@@ -51,12 +51,12 @@ def synthetic_robot(rng, jitter_m, duration_s=400.0, **corrections):
     reference = truth + rng.normal(size=truth.shape) * [jitter_m, jitter_m, jitter_m / 2]
     ns = START_NS + np.round(t * 1e9).astype(np.int64)
     return mrclam_files.RobotData('robot1', 1, ns[::13], reference, ns, commands, EMPTY, EMPTY,
-                            np.zeros((0, 2)))
+                                  np.zeros((0, 2)))
 
 
 def corrections(robot, noisy_reference):
     dataset = mrclam_files.Dataset('synthetic', {}, EMPTY, np.zeros((0, 2)), np.zeros((0, 2)),
-                             {'robot1': robot})
+                                   {'robot1': robot})
     lag, turn_speed, _, _, straight_speed, turn_rate, _ = estimate.odometry_corrections(
         dataset, noisy_reference)
     return np.array([lag, turn_speed, straight_speed, turn_rate])
@@ -76,16 +76,16 @@ def sighting_world(rng, duration_s=300.0):
     rows = []
     for k in sighted:
         seen = mrclam_geometry.predicted_range_bearing(np.repeat(truth[k:k + 1], ids.size, axis=0),
-                                              positions)
+                                                       positions)
         inside = (seen[:, 0] < 5.0) & (np.abs(seen[:, 1]) < np.pi / 2)
         for index in np.flatnonzero(inside):
             rows.append((k, ids[index], *(seen[index] + rng.normal(size=2) * [0.05, 0.01])))
     rows = np.array(rows)
     ns = START_NS + np.round(t * 1e9).astype(np.int64)
     robot = mrclam_files.RobotData('robot1', 1, ns, truth, ns, commands, ns[rows[:, 0].astype(int)],
-                             rows[:, 1].astype(np.int64), rows[:, 2:4])
+                                   rows[:, 1].astype(np.int64), rows[:, 2:4])
     return mrclam_files.Dataset('synthetic', {int(i): int(i) for i in ids}, ids, positions,
-                          np.zeros_like(positions), {'robot1': robot})
+                                np.zeros_like(positions), {'robot1': robot})
 
 
 def test_landmarks_seen_twice_give_the_odometry_corrections_without_the_truth():
@@ -116,7 +116,7 @@ def test_projected_speed_scales_are_not_biased_by_a_jittering_reference():
 def test_the_slam_reference_replaces_the_poses_and_the_survey():
     robot = synthetic_robot(np.random.default_rng(3), 0.0)
     dataset = mrclam_files.Dataset('synthetic', {}, np.array([6, 7, 8]), np.zeros((3, 2)),
-                             np.zeros((3, 2)), {'robot1': robot})
+                                   np.zeros((3, 2)), {'robot1': robot})
     stamps_s = np.array([1.0e9, 1.0e9 + 0.2])
     poses = np.array([[1.0, 2.0, 0.1], [1.1, 2.0, 0.2]])
     series = SimpleNamespace(robots={'robot1': SimpleNamespace(

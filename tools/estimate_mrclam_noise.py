@@ -235,14 +235,22 @@ def odometry_corrections(dataset, noisy_reference=False):
             {name: (ratio(s[2], s[3]), ratio(s[4], s[5])) for name, s in sums.items()})
 
 
+def dead_reckoning(robot, start_pose):
+    """A robot's odometry stamps [ns] (made strictly increasing, as the conversion does),
+    their times [s] from its first row, and its poses dead-reckoned from ``start_pose``."""
+    stamps, _ = mrclam_conversion.strictly_increasing(robot.odometry_ns)
+    times = (stamps - stamps[0]) / 1e9
+    return stamps, times, mrclam_geometry.integrate_odometry(times, robot.odometry, start_pose)
+
+
 def odometry_track(robot):
     """A robot's odometry times [s] from its first row, increments dt, the true poses at its
     rows and its dead-reckoned poses from the first true one."""
-    stamps, _ = mrclam_conversion.strictly_increasing(robot.odometry_ns)
+    start = mrclam_geometry.interpolate_poses(robot.odometry_ns[:1], robot.ground_truth_ns,
+                                              robot.ground_truth)[0]
+    stamps, times, poses = dead_reckoning(robot, start)
     truth = mrclam_geometry.interpolate_poses(stamps, robot.ground_truth_ns, robot.ground_truth)
-    times = (stamps - stamps[0]) / 1e9
-    return times, np.diff(times), truth, mrclam_geometry.integrate_odometry(times, robot.odometry,
-                                                                   truth[0])
+    return times, np.diff(times), truth, poses
 
 
 def window_errors(truth, odometry, times, n):
@@ -332,8 +340,9 @@ def measurement_delay(dataset, half_window_s=0.05, command_rates=None):
         seen = np.isin(subjects, list(truth))
         t = robot.measurement_ns[seen]
         poses = mrclam_geometry.interpolate_poses(t, robot.ground_truth_ns, robot.ground_truth)
-        before = mrclam_geometry.interpolate_poses(t - offset, robot.ground_truth_ns, robot.ground_truth)
-        after = mrclam_geometry.interpolate_poses(t + offset, robot.ground_truth_ns, robot.ground_truth)
+        before, after = (mrclam_geometry.interpolate_poses(t + shift, robot.ground_truth_ns,
+                                                           robot.ground_truth)
+                         for shift in (-offset, offset))
         predicted = mrclam_geometry.predicted_range_bearing(
             poses, np.array([truth[s] for s in subjects[seen].tolist()]).reshape(-1, 2))
         residual = robot.measurements[seen] - predicted
@@ -384,7 +393,7 @@ def measurement_residuals(dataset):
                              for b in robot.measurement_barcodes], dtype=np.int64)
         seen = np.isin(subjects, list(truth))
         poses = mrclam_geometry.interpolate_poses(robot.measurement_ns[seen], robot.ground_truth_ns,
-                                         robot.ground_truth)
+                                                  robot.ground_truth)
         predicted = mrclam_geometry.predicted_range_bearing(
             poses, np.array([truth[s] for s in subjects[seen].tolist()]).reshape(-1, 2))
         residual = robot.measurements[seen] - predicted
@@ -398,7 +407,8 @@ def measurement_residuals(dataset):
             t = robot.measurement_ns[index:index + 1]
             me = mrclam_geometry.interpolate_poses(t, robot.ground_truth_ns, robot.ground_truth)
             them = mrclam_geometry.interpolate_poses(t, other.ground_truth_ns, other.ground_truth)
-            e = robot.measurements[index] - mrclam_geometry.predicted_range_bearing(me, them[:, :2])[0]
+            e = (robot.measurements[index]
+                 - mrclam_geometry.predicted_range_bearing(me, them[:, :2])[0])
             robot_rows.append((e[0], wrap_angle(e[1]), robot.measurements[index, 0]))
     return (np.concatenate(landmark_rows), np.array(robot_rows).reshape(-1, 3),
             np.concatenate(gaps))
@@ -484,12 +494,11 @@ def sighting_cost(pairs, lag, turn_speed, straight_speed, turn_rate):
     the two of a pair should coincide, a landmark being where it was."""
     total, count = 0.0, 0
     for robot, t, xy, variance, first, second in pairs:
-        corrected = mrclam_conversion.corrected_odometry(robot, lag, turn_speed, straight_speed, turn_rate)
-        stamps, _ = mrclam_conversion.strictly_increasing(corrected.odometry_ns)
-        times = (stamps - stamps[0]) / 1e9
-        poses = mrclam_geometry.integrate_odometry(times, corrected.odometry, (0.0, 0.0, 0.0))
+        corrected = mrclam_conversion.corrected_odometry(robot, lag, turn_speed, straight_speed,
+                                                         turn_rate)
+        stamps, times, poses = dead_reckoning(corrected, (0.0, 0.0, 0.0))
         at = mrclam_geometry.odometry_pose_at(np.clip((t - stamps[0]) / 1e9, times[0], times[-1]),
-                                     times, corrected.odometry, poses)
+                                              times, corrected.odometry, poses)
         points = at[:, :2] + np.einsum('jab,jb->ja', mrclam_geometry.rotation(at[:, 2]), xy)
         miss = points[second] - points[first]
         chi2 = np.sum(miss ** 2, axis=1) / (variance[first] + variance[second])
@@ -663,7 +672,8 @@ def fit_figures(dataset, margin, fitted_on, say=print, noisy_reference=False):
           f'{np.sqrt(rate * 100 * motion_noise[3]):.2f} rad (1 sigma) in 100 s')
 
     landmarks, robots, gaps = measurement_residuals(dataclasses.replace(dataset, robots={
-        name: mrclam_conversion.delayed_measurements(robot, delay) for name, robot in dataset.robots.items()}))
+        name: mrclam_conversion.delayed_measurements(robot, delay)
+        for name, robot in dataset.robots.items()}))
     inliers, median, scale = inliers_of(landmarks)
     a, b, bins = fit_range_noise(landmarks[inliers])
     bearing_std = float(landmarks[inliers, 1].std())
@@ -728,7 +738,7 @@ def _main(argv):
     options = parser.parse_args(argv)
     try:
         dataset = mrclam_files.load_dataset(options.dataset, options.robots and
-                                      mrclam_files.parse_robot_selection(options.robots))
+                                            mrclam_files.parse_robot_selection(options.robots))
     except mrclam_files.MrclamError as err:
         print(f'estimate_mrclam_noise: error: {err}', file=sys.stderr)
         return 1

@@ -246,7 +246,7 @@ def mrclam_run(dataset_dir, seed=0, particles=100, strategy=BrokerConfig.strateg
     config_path = config_path or import_mrclam.default_config_path()
     config = import_mrclam.load_config(config_path)
     dataset = mrclam_files.load_dataset(dataset_dir, mrclam_files.parse_robot_selection(robots)
-                                  if robots else None)
+                                        if robots else None)
     conversion = mrclam_conversion.convert(dataset, import_mrclam.conversion_options(
         config, config_path, duration_s=duration_s))
     parameters = import_mrclam.robot_parameters(config, list(conversion.robots))
@@ -273,8 +273,8 @@ def _mrclam_steps(conversion):
     from fastslam_mrclam import mrclam_geometry
     from fastslam_robot.core import Observations
     truth = {name: mrclam_geometry.interpolate_poses(conversion.step_ends_ns, robot.ground_truth_ns,
-                                            robot.ground_truth)
-             for name, robot in conversion.robots.items()}
+                                                     robot.ground_truth)
+                      for name, robot in conversion.robots.items()}
     rows = {name: 1 for name in conversion.robots}  # the first sample set the start
     for k, end in enumerate(conversion.step_ends_ns.tolist()):
         inputs = {}

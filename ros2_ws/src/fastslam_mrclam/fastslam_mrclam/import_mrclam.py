@@ -20,10 +20,10 @@ Writes OUT_BAG, a rosbag2 MCAP bag (zstd chunks), with per robot robotN (RobotN_
 
 and OUT_BAG/run.yaml (scenario, robots, steps, step period, seed and the FastSLAM node
 parameters of --config, which `run_scenario --replay` applies). Conventions: see
-fastslam_mrclam.mrclam_conversion. By default every step end without an odometry row gets an odometry
-sample (pose by the motion model of the row in progress): the bag player hands a robot a
-step's inputs only up to the step's end stamp, and the robot processes observations only
-once odometry reaches their stamp.
+fastslam_mrclam.mrclam_conversion. By default every step end without an odometry row gets an
+odometry sample (pose by the motion model of the row in progress): the bag player hands a
+robot a step's inputs only up to the step's end stamp, and the robot processes observations
+only once odometry reaches their stamp.
 
 An existing OUT_BAG is refused before the dataset is read, unless --overwrite (it is then
 replaced once the new bag is ready to be written). The import says what it does at least

@@ -121,8 +121,10 @@ def test_robot_node_recovers_the_commanded_controls(bag):
     poses = [(m.pose.pose.position.x, m.pose.pose.position.y, yaw_of(m.pose.pose.orientation))
              for _, m in messages['/robot1/odom']]
     rows = [poses[i] for i in (0, 1, 3)]  # T, T + 0.1, T + 0.3
-    np.testing.assert_allclose(mrclam_geometry.control_between(rows[0], rows[1]), [0.01, 0.0], atol=1e-12)
-    np.testing.assert_allclose(mrclam_geometry.control_between(rows[1], rows[2]), [0.02, 0.1], atol=1e-12)
+    np.testing.assert_allclose(mrclam_geometry.control_between(rows[0], rows[1]), [0.01, 0.0],
+                               atol=1e-12)
+    np.testing.assert_allclose(mrclam_geometry.control_between(rows[1], rows[2]), [0.02, 0.1],
+                               atol=1e-12)
 
 
 def test_repeated_odometry_time_moves_one_microsecond(bag):
@@ -296,7 +298,8 @@ def test_non_numeric_value_and_bad_barcode(tmp_path):
     lines = path.read_text().splitlines()
     lines[4] = '1000.200  63.5  2.0  0.3'
     path.write_text('\n'.join(lines) + '\n')
-    with pytest.raises(mrclam_files.MrclamError, match=r'Robot1_Measurement.dat:5: column 2 must be'):
+    with pytest.raises(mrclam_files.MrclamError,
+                       match=r'Robot1_Measurement.dat:5: column 2 must be'):
         mrclam_files.load_dataset(folder)
     lines[4] = '1000.200  63  two  0.3'
     path.write_text('\n'.join(lines) + '\n')
@@ -359,14 +362,14 @@ def test_bad_config_is_a_clear_error(small_dataset, tmp_path):
 def test_no_common_odometry_span(small_dataset, tmp_path):
     with pytest.raises(mrclam_files.MrclamError, match='no common span'):
         mrclam_conversion.convert(mrclam_files.load_dataset(small_dataset[0]),
-                       mrclam_conversion.ConversionOptions(step_period_s=5.0))
+                                  mrclam_conversion.ConversionOptions(step_period_s=5.0))
 
 
 def test_odometry_corrections_delay_the_rows_and_slow_the_turns(small_dataset):
     dataset = mrclam_files.load_dataset(small_dataset[0])
     plain = mrclam_conversion.convert(dataset, mrclam_conversion.ConversionOptions())
-    corrected = mrclam_conversion.convert(dataset, mrclam_conversion.ConversionOptions(odometry_lag_s=0.1,
-                                                                 turn_speed_scale=0.5))
+    corrected = mrclam_conversion.convert(dataset, mrclam_conversion.ConversionOptions(
+        odometry_lag_s=0.1, turn_speed_scale=0.5))
     assert corrected.start_ns == plain.start_ns + ns(0.1)  # the grid follows the odometry
     robot1 = corrected.robots['robot1']
     np.testing.assert_array_equal(robot1.odometry_ns,
@@ -388,7 +391,8 @@ def test_odometry_pose_at_rows_and_between():
     velocities = np.array([[1.0, 0.5], [0.0, -0.25], [0.0, 0.0]])
     poses = mrclam_geometry.integrate_odometry(times, velocities, (0.0, 0.0, 0.0))
     np.testing.assert_allclose(poses, [[0, 0, 0], [1, 0, 0.5], [1, 0, 0.0]], atol=1e-12)
-    np.testing.assert_allclose(mrclam_geometry.odometry_pose_at([0.5, 1.0, 2.0], times, velocities, poses),
-                               [[0.5, 0, 0.25], [1, 0, 0.5], [1, 0, 0.25]], atol=1e-12)
+    np.testing.assert_allclose(
+        mrclam_geometry.odometry_pose_at([0.5, 1.0, 2.0], times, velocities, poses),
+        [[0.5, 0, 0.25], [1, 0, 0.5], [1, 0, 0.25]], atol=1e-12)
     with pytest.raises(ValueError):
         mrclam_geometry.odometry_pose_at([3.5], times, velocities, poses)
